@@ -1,0 +1,138 @@
+"""Solid-modelling helpers for procedural generators (manifold3d underneath).
+
+Every function returns a ``manifold3d.Manifold`` so that unions and differences
+stay watertight and free of self-intersections; :func:`to_trimesh` converts the
+finished part. Units are metres; ``center`` arguments are object-frame points.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import trimesh
+from manifold3d import CrossSection, JoinType, Manifold, Mesh
+
+#: Segments per full circle for round features: smooth enough at 320x240 while
+#: keeping a part near a few thousand triangles.
+CIRCLE_SEGMENTS = 24
+
+_AXES = {"x": 0, "y": 1, "z": 2}
+
+
+def to_trimesh(solid: Manifold) -> trimesh.Trimesh:
+    """Convert a manifold solid to a trimesh (float64 vertices, merged)."""
+    mesh = solid.to_mesh()
+    vertices = np.asarray(mesh.vert_properties, dtype=np.float64)[:, :3]
+    faces = np.asarray(mesh.tri_verts, dtype=np.int64)
+    return trimesh.Trimesh(vertices, faces, process=True)
+
+
+def from_trimesh(mesh: trimesh.Trimesh) -> Manifold:
+    """Convert a watertight trimesh to a manifold solid."""
+    return Manifold(
+        Mesh(
+            vert_properties=np.ascontiguousarray(mesh.vertices, dtype=np.float32),
+            tri_verts=np.ascontiguousarray(mesh.faces, dtype=np.uint32),
+        )
+    )
+
+
+def box(extents: Sequence[float], center: Sequence[float] = (0, 0, 0), radius: float = 0.0) -> Manifold:
+    """Axis-aligned box of ``extents`` (3,), edges rounded by ``radius`` (clamped to fit)."""
+    ext = np.asarray(extents, dtype=np.float64)
+    radius = float(min(radius, 0.49 * ext.min()))
+    if radius <= 1e-6:
+        solid = Manifold.cube(tuple(ext), center=True)
+    else:
+        inner = ext / 2 - radius
+        ball = Manifold.sphere(radius, CIRCLE_SEGMENTS // 2)
+        corners = [
+            ball.translate((sx * inner[0], sy * inner[1], sz * inner[2]))
+            for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)
+        ]
+        solid = Manifold.batch_hull(corners)
+    return solid.translate(tuple(float(c) for c in center))
+
+
+def cylinder(radius: float, length: float, center: Sequence[float] = (0, 0, 0), axis: str = "z",
+             radius_end: float | None = None, segments: int = CIRCLE_SEGMENTS) -> Manifold:
+    """Cylinder (or cone frustum with ``radius_end``) centred at ``center`` along ``axis``."""
+    solid = Manifold.cylinder(length, radius, radius if radius_end is None else radius_end,
+                              segments, center=True)
+    return _orient_z(solid, axis).translate(tuple(float(c) for c in center))
+
+
+def sphere(radius: float, center: Sequence[float] = (0, 0, 0)) -> Manifold:
+    return Manifold.sphere(radius, CIRCLE_SEGMENTS).translate(tuple(float(c) for c in center))
+
+
+def rounded_rect_prism(width: float, height: float, depth: float, corner: float,
+                       center: Sequence[float] = (0, 0, 0), axis: str = "z") -> Manifold:
+    """Prism of a rounded ``width`` x ``height`` rectangle extruded ``depth`` along ``axis``.
+
+    With ``axis="z"`` width runs along x and height along y.
+    """
+    corner = float(min(corner, 0.49 * min(width, height)))
+    section = CrossSection.square((width - 2 * corner, height - 2 * corner), center=True)
+    if corner > 1e-6:
+        section = section.offset(corner, JoinType.Round, circular_segments=CIRCLE_SEGMENTS)
+    solid = Manifold.extrude(section, depth).translate((0, 0, -depth / 2))
+    return _orient_z(solid, axis).translate(tuple(float(c) for c in center))
+
+
+def ellipse_ring(width: float, height: float, rim: float, depth: float,
+                 center: Sequence[float] = (0, 0, 0), axis: str = "z") -> Manifold:
+    """Elliptical ring (outer ``width`` x ``height``, band ``rim`` wide) extruded ``depth``."""
+    outer = _ellipse(width, height)
+    inner = _ellipse(max(width - 2 * rim, 1e-4), max(height - 2 * rim, 1e-4))
+    solid = Manifold.extrude(outer - inner, depth).translate((0, 0, -depth / 2))
+    return _orient_z(solid, axis).translate(tuple(float(c) for c in center))
+
+
+def ellipse_disc(width: float, height: float, depth: float,
+                 center: Sequence[float] = (0, 0, 0), axis: str = "z") -> Manifold:
+    solid = Manifold.extrude(_ellipse(width, height), depth).translate((0, 0, -depth / 2))
+    return _orient_z(solid, axis).translate(tuple(float(c) for c in center))
+
+
+def tube(points: Sequence[Sequence[float]], radius: float) -> Manifold:
+    """A round tube through the polyline ``points`` (K, 3): hulls of spheres per segment."""
+    pts = np.asarray(points, dtype=np.float64)
+    balls = [Manifold.sphere(radius, CIRCLE_SEGMENTS // 2).translate(tuple(p)) for p in pts]
+    segments = [Manifold.batch_hull([a, b]) for a, b in zip(balls[:-1], balls[1:], strict=True)]
+    return union(*segments)
+
+
+def union(*solids: Manifold) -> Manifold:
+    solids = [s for s in solids if s is not None]
+    if len(solids) == 1:
+        return solids[0]
+    return Manifold.batch_boolean(solids, _op("Add"))
+
+
+def difference(solid: Manifold, *cutters: Manifold) -> Manifold:
+    if not cutters:
+        return solid
+    return solid - union(*cutters)
+
+
+def _op(name: str):
+    from manifold3d import OpType
+
+    return getattr(OpType, name)
+
+
+def _ellipse(width: float, height: float) -> CrossSection:
+    return CrossSection.circle(0.5, CIRCLE_SEGMENTS * 2).scale((width, height))
+
+
+def _orient_z(solid: Manifold, axis: str) -> Manifold:
+    """Rotate a solid built along +z so that it runs along ``axis``."""
+    if axis not in _AXES:
+        raise ValueError(f"axis must be one of x, y, z; got {axis!r}")
+    if axis == "x":
+        return solid.rotate((0.0, 90.0, 0.0))
+    if axis == "y":
+        return solid.rotate((90.0, 0.0, 0.0))
+    return solid
