@@ -24,7 +24,7 @@ Generator = Callable[[np.random.Generator, str], AssetSpec]
 _GENERATORS: dict[str, Generator] = {}
 
 #: Modules that register generators when imported (one per category family).
-_MODULES = ("laptop", "oven", "eyeglasses", "drawer_cabinet", "washing_machine", "storage_box")
+_MODULES = ("laptop", "oven", "eyeglasses", "drawer_cabinet", "washing_machine", "storage_box", "box_lid")
 
 
 def register_generator(name: str) -> Callable[[Generator], Generator]:

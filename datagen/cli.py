@@ -1,0 +1,166 @@
+"""The ``datagen`` command: articulated assets -> multi-view renders -> sharded HDF5."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from datagen.cli_common import split_names, user_errors
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 100})
+@click.version_option(package_name="strobenet-toolkit")
+def main():
+    """Synthetic data for category-level articulated reconstruction.
+
+    \b
+    Examples:
+      datagen categories
+      datagen assets --category laptop --count 5 --out assets/
+    """
+
+
+@main.command()
+@user_errors
+def categories():
+    """List the categories with their parts, joints and sampling ranges.
+
+    \b
+    Examples:
+      datagen categories
+    """
+    from datagen.categories import category_names, get_category
+
+    for name in category_names():
+        c = get_category(name)
+        click.echo(f"{c.name}: {c.description}")
+        click.echo(f"  parts: {', '.join(c.parts)}   (ids 1..{len(c.parts)}, 1 = base)")
+        for j in c.joints:
+            click.echo(f"  joint {j.name}: {j.type} {j.parent} -> {j.child}, range {j.range[0]:g}..{j.range[1]:g} "
+                       f"{j.unit}, canonical {j.canonical:g} {j.unit}")
+        click.echo(f"  generator: {c.generator}; splits train {c.train_instances} / test {c.test_instances}; "
+                   f"up {c.up}, front {c.front}")
+
+
+@main.command()
+@click.option("--category", "category", required=True, metavar="NAMES",
+              help="Category name, comma-separated names, or 'all'.")
+@click.option("--count", type=click.IntRange(min=1), default=5, show_default=True, help="Instances per category.")
+@click.option("--start", type=click.IntRange(min=0), default=0, show_default=True, help="First instance index.")
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True, help="Global seed.")
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("assets"), show_default=True)
+@click.option("--sheet/--no-sheet", default=True, show_default=True, help="Write contact_sheet.png per category.")
+@click.option("--progress/--no-progress", default=True, show_default=True)
+@user_errors
+def assets(category, count, start, seed, out, sheet, progress):
+    """Write procedural instances as URDF asset folders and a contact sheet.
+
+    Each instance is OUT/CATEGORY/NAME/ with NAME.urdf, meshes/*.obj and NAME.json
+    (part/joint mapping and sampled parameters); loadable by yourdfpy and SAPIEN.
+
+    \b
+    Examples:
+      datagen assets --category laptop --count 5 --out assets/
+      datagen assets --category all --count 100 --no-sheet
+    """
+    from datagen.assets import AssetsConfig, generate_assets
+    from datagen.categories import category_names
+
+    names = split_names(category, category_names(), "--category")
+    urdfs = generate_assets(AssetsConfig(names, count, out, start, seed, sheet), progress=progress)
+    click.echo(f"wrote {len(urdfs)} assets under {out}")
+
+
+def _parse_resolution(ctx, param, value):
+    if value is None:
+        return None
+    try:
+        width, height = (int(v) for v in value.lower().split("x"))
+    except ValueError:
+        raise click.BadParameter(f"expected WIDTHxHEIGHT such as 320x240, got {value!r}") from None
+    if width < 8 or height < 8:
+        raise click.BadParameter(f"expected at least 8x8 pixels, got {value!r}")
+    return width, height
+
+
+def _parse_shard(ctx, param, value):
+    if value is None:
+        return None
+    try:
+        index, count = (int(v) for v in value.split("/"))
+    except ValueError:
+        raise click.BadParameter(f"expected i/N such as 0/4, got {value!r}") from None
+    if not 0 <= index < count:
+        raise click.BadParameter(f"expected 0 <= i < N, got {value!r}")
+    return index, count
+
+
+@main.command()
+@click.option("--category", "category", metavar="NAMES", help="Category, comma-separated categories, or 'all'.")
+@click.option("--recipe", metavar="NAME|FILE", help="A dataset recipe from manifests/datasets/ (e.g. paper, demo).")
+@click.option("--poses", type=click.IntRange(min=1), help="Articulation states per instance [default: 20].")
+@click.option("--views", type=click.IntRange(min=1), help="Views per pose [default: 8].")
+@click.option("--instances", "train_instances", type=click.IntRange(min=0),
+              help="Training instances per category [default: the category's].")
+@click.option("--test-instances", type=click.IntRange(min=0), help="Test instances per category [default: the category's].")
+@click.option("--resolution", callback=_parse_resolution, metavar="WxH", help="Image size [default: 320x240].")
+@click.option("--seed", type=click.IntRange(min=0), help="Global seed [default: 0].")
+@click.option("--renderer", type=click.Choice(["pyrender", "sapien"]), help="Renderer backend [default: pyrender].")
+@click.option("--source", type=click.Path(exists=True, file_okay=False), help="Folder of real URDF assets (one per subfolder).")
+@click.option("--mapping", type=click.Path(exists=True, dir_okay=False), help="JSON mapping URDF links/joints to the category's.")
+@click.option("--on-broken", type=click.Choice(["stop", "skip"]), default="stop", show_default=True,
+              help="What to do with a broken --source asset.")
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("data"), show_default=True)
+@click.option("--workers", type=click.IntRange(min=1), default=1, show_default=True, help="Local worker processes.")
+@click.option("--shard", callback=_parse_shard, metavar="i/N", help="Render only every N-th shard from i (array jobs).")
+@click.option("--overwrite", is_flag=True, help="Replace a dataset with another config in --out.")
+@click.option("--progress/--no-progress", default=True, show_default=True)
+@user_errors
+def render(category, recipe, poses, views, train_instances, test_instances, resolution, seed, renderer, source,
+           mapping, on_broken, out, workers, shard, overwrite, progress):
+    """Render multi-view RGB, depth, masks, NOCS/NAOCS, parts, joints and occupancy into sharded HDF5.
+
+    Killed at any point, the same command resumes: complete shards are kept, the
+    manifest is written last. A different config into the same --out refuses
+    unless --overwrite.
+
+    \b
+    Examples:
+      datagen render --category oven --poses 20 --views 8
+      datagen render --recipe demo --out data/demo --workers 2
+      datagen render --category laptop --source ~/partnet/laptop --mapping laptop_map.json
+      datagen render --category all --shard 3/16      # one job of a 16-task array
+    """
+    from datagen.categories import category_names
+    from datagen.config import RenderConfig, load_recipe
+    from datagen.render.job import run
+
+    fields = load_recipe(recipe) if recipe else {}
+    if category:
+        fields["categories"] = split_names(category, category_names(), "--category")
+    elif "categories" not in fields:
+        raise click.UsageError("give --category or --recipe")
+    else:
+        fields["categories"] = split_names(",".join(fields["categories"]), category_names(), "recipe categories")
+    overrides = {"poses": poses, "views": views, "train_instances": train_instances,
+                 "test_instances": test_instances, "seed": seed, "renderer": renderer,
+                 "source": str(Path(source).resolve()) if source else None,
+                 "mapping": str(Path(mapping).resolve()) if mapping else None}
+    fields.update({k: v for k, v in overrides.items() if v is not None})
+    if resolution:
+        fields["width"], fields["height"] = resolution
+    config = RenderConfig.from_dict(fields)
+    result = run(config, out, workers=workers, shard=shard, overwrite=overwrite, progress=progress,
+                 on_broken=on_broken)
+    if result.manifest is None:
+        click.echo(f"rendered {len(result.rendered)} shard(s) in {result.seconds:.1f} s; "
+                   "other shards are still missing, so no manifest yet")
+    else:
+        totals = result.manifest["totals"]
+        click.echo(f"{out}: {totals['views']} views in {totals['shards']} shards, {totals['bytes'] / 1e6:.1f} MB "
+                   f"({len(result.rendered)} rendered, {len(result.skipped)} already complete) in {result.seconds:.1f} s")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,41 @@
+"""Shared click plumbing for the project's command-line tools."""
+
+from __future__ import annotations
+
+import functools
+
+import click
+
+
+class InputError(click.ClickException):
+    """Bad user input: one line on stderr, exit status 2 (like click's usage errors)."""
+
+    exit_code = 2
+
+    def format_message(self) -> str:
+        return self.message
+
+
+def user_errors(fn):
+    """Turn ``ValueError`` (our manifest/asset/config errors) into a one-line exit-2 error."""
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        try:
+            return fn(*args, **kwargs)
+        except (ValueError, FileNotFoundError, PermissionError) as error:
+            raise InputError(str(error).splitlines()[0] if str(error) else type(error).__name__) from error
+
+    return wrapper
+
+
+def split_names(value: str, valid: list[str], param_hint: str) -> tuple[str, ...]:
+    """Parse ``a,b`` or ``all`` against ``valid`` names; unknown names list the valid ones."""
+    names = valid if value == "all" else [v.strip() for v in value.split(",") if v.strip()]
+    unknown = [n for n in names if n not in valid]
+    if unknown or not names:
+        raise click.BadParameter(
+            f"Unknown value {', '.join(unknown) or repr(value)}. Valid values are: all, {', '.join(valid)}",
+            param_hint=param_hint,
+        )
+    return tuple(names)

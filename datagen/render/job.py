@@ -1,0 +1,539 @@
+"""``datagen render``: plan a dataset, render its shards (in parallel, resumably), write the manifest.
+
+Work unit = one shard = whole instances of one (category, split), so multi-view
+sets across articulations stay inside one file. Every pose and view derives its
+seed from (seed, category, split, instance, pose, view): outputs do not depend
+on ``--workers`` or ``--shard``. A shard is written to a temporary name and
+renamed when complete; a rerun skips complete shards; the manifest comes last.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import os
+import shutil
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor, wait
+from dataclasses import dataclass, field
+from multiprocessing import get_context
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from datagen import __version__
+from datagen.articulated import ArticulatedObject
+from datagen.categories import Category, get_category
+from datagen.config import FORMAT_VERSION, RenderConfig
+from datagen.frames import joint_labels, nocs_frame, part_motions
+from datagen.nocs import nocs_maps
+from datagen.occupancy import occupancy_samples
+from datagen.render.scene import apply_gamma, joint_ranges, sample_pose, sample_view
+from datagen.seeding import derive_seed, rng_for
+
+#: Procedural test instances use asset indices from here on, so the test set does
+#: not change when the number of training instances does.
+TEST_INDEX_OFFSET = 500_000
+#: Instances used to bound a category's posed volume, and joint values per joint tried.
+VOLUME_INSTANCES, VOLUME_STEPS = 16, 5
+RUN_RECORD = ".datagen/run.json"
+
+
+# ---------------------------------------------------------------------------- plan
+@dataclass(frozen=True)
+class InstanceRef:
+    """One dataset instance: procedural ``asset_index`` or a ``source`` asset folder."""
+
+    category: str
+    split: str
+    index: int
+    asset_index: int | None = None
+    source: str | None = None
+
+    @property
+    def name(self) -> str:
+        return f"{self.split}_{self.index:05d}"
+
+
+@dataclass(frozen=True)
+class ShardPlan:
+    category: str
+    split: str
+    index: int
+    instances: tuple[InstanceRef, ...]
+
+    @property
+    def relpath(self) -> str:
+        return f"{self.category}/{self.split}/shard-{self.index:05d}.h5"
+
+
+@dataclass
+class DatasetPlan:
+    config: RenderConfig
+    shards: list[ShardPlan]
+    volumes: dict[str, list[list[float]]] = field(default_factory=dict)  # category -> [low, high] NOCS
+    broken: list[str] = field(default_factory=list)
+
+
+def source_assets(folder: Path) -> list[Path]:
+    """Asset folders under ``folder``: each subfolder holding a URDF, sorted by name."""
+    if not folder.is_dir():
+        raise ValueError(f"--source {folder}: not a folder")
+    return sorted(p for p in folder.iterdir() if p.is_dir() and any(p.glob("*.urdf")))
+
+
+def _split_counts(config: RenderConfig, category: Category, available: int | None) -> dict[str, int]:
+    test = category.test_instances if config.test_instances is None else config.test_instances
+    if config.train_instances is not None:
+        train = config.train_instances
+    elif available is not None:
+        train = max(available - test, 0)
+    else:
+        train = category.train_instances
+    if available is not None and train + test > available:
+        raise ValueError(f"--source has {available} usable {category.name} assets, {train} train + {test} test asked")
+    return {"train": train, "test": test}
+
+
+def plan_dataset(config: RenderConfig, on_broken: str = "stop", log: Callable[[str], None] = print) -> DatasetPlan:
+    """Instances, shards and posed volumes of ``config`` (deterministic)."""
+    shards: list[ShardPlan] = []
+    plan = DatasetPlan(config, shards)
+    for name in config.categories:
+        category = get_category(name)
+        refs: dict[str, list[InstanceRef]] = {}
+        if config.source is None:
+            counts = _split_counts(config, category, None)
+            refs["train"] = [InstanceRef(name, "train", i, asset_index=i) for i in range(counts["train"])]
+            refs["test"] = [InstanceRef(name, "test", i, asset_index=TEST_INDEX_OFFSET + i)
+                            for i in range(counts["test"])]
+        else:
+            usable = []
+            for folder in source_assets(Path(config.source)):
+                try:
+                    _check_source_asset(folder, category, config)
+                    usable.append(folder)
+                except ValueError as error:
+                    if on_broken == "stop":
+                        raise
+                    plan.broken.append(f"{folder.name}: {error}")
+                    log(f"skipping broken asset {folder.name}: {error}")
+            order = rng_for(config.seed, "split", name).permutation(len(usable))
+            counts = _split_counts(config, category, len(usable))
+            chosen = [usable[i] for i in order]
+            refs["train"] = [InstanceRef(name, "train", i, source=str(p)) for i, p in enumerate(chosen[:counts["train"]])]
+            test_folders = chosen[counts["train"]:counts["train"] + counts["test"]]
+            refs["test"] = [InstanceRef(name, "test", i, source=str(p)) for i, p in enumerate(test_folders)]
+        for split, items in refs.items():
+            for k in range(0, len(items), config.instances_per_shard):
+                shards.append(ShardPlan(name, split, k // config.instances_per_shard,
+                                        tuple(items[k:k + config.instances_per_shard])))
+        sample = (refs["train"] + refs["test"])[:VOLUME_INSTANCES]
+        plan.volumes[name] = posed_volume(category, [instance_object(r, config)[0] for r in sample], config)
+    return plan
+
+
+def _mapping_for(folder: Path, config: RenderConfig):
+    if config.mapping is None:
+        return None
+    data = json.loads(Path(config.mapping).read_text())
+    if "assets" in data:
+        return data["assets"].get(folder.name, data.get("default"))
+    return data
+
+
+def _check_source_asset(folder: Path, category: Category, config: RenderConfig) -> None:
+    from datagen.urdf import load_articulated
+
+    obj = load_articulated(folder, mapping=_mapping_for(folder, config))
+    if len(obj.parts) != len(category.parts):
+        raise ValueError(f"{folder}: expected {len(category.parts)} parts ({', '.join(category.parts)}), "
+                         f"got {len(obj.parts)} ({', '.join(obj.part_names)})")
+    for spec, joint in zip(category.joints, obj.joints, strict=True):
+        if spec.type != joint.type:
+            raise ValueError(f"{folder}: joint {joint.name!r} is {joint.type}, category expects {spec.type}")
+        if spec.unit == "fraction" and not joint.limited:
+            raise ValueError(f"{folder}: joint {joint.name!r} has no limits; its range is a fraction of them")
+
+
+# ------------------------------------------------------------------ instances
+def instance_object(ref: InstanceRef, config: RenderConfig) -> tuple[ArticulatedObject, np.ndarray]:
+    """The scaled articulated object of ``ref`` and its scale (3,)."""
+    from datagen.procedural import build_instance, write_asset
+    from datagen.urdf import load_articulated
+
+    category = get_category(ref.category)
+    if ref.source is None:
+        spec = build_instance(category.generator, ref.asset_index, config.seed)
+        with tempfile.TemporaryDirectory(prefix="datagen-asset-") as tmp:
+            obj = load_articulated(write_asset(spec, tmp))
+    else:
+        obj = load_articulated(ref.source, mapping=_mapping_for(Path(ref.source), config))
+    low, high = config.scene.scale_range
+    scale = rng_for(config.seed, "scale", ref.category, ref.split, ref.index).uniform(low, high, 3)
+    return obj.scaled(scale), scale
+
+
+def posed_volume(category: Category, objects: list[ArticulatedObject], config: RenderConfig) -> list[list[float]]:
+    """NOCS box holding every sampled articulation of ``objects`` plus padding, on a 0.05 grid."""
+    pad = config.occupancy.padding
+    low, high = np.full(3, -pad), np.full(3, 1 + pad)
+    for obj in objects:
+        lo, hi, canonical = joint_ranges(category, obj)
+        frame = nocs_frame(obj, canonical, category.up, category.front)
+        grids = [np.linspace(a, b, VOLUME_STEPS) for a, b in zip(lo, hi, strict=True)]
+        for values in itertools.islice(itertools.product(*grids), VOLUME_STEPS ** 3):
+            points = frame.to_nocs(obj.posed_mesh(np.array(values)).vertices)
+            low = np.minimum(low, points.min(0) - pad)
+            high = np.maximum(high, points.max(0) + pad)
+    step = 0.05
+    return [(np.floor(low / step - 1e-9) * step).round(4).tolist(), (np.ceil(high / step + 1e-9) * step).round(4).tolist()]
+
+
+# ---------------------------------------------------------------------- render
+_RENDERERS: dict = {}
+
+
+def _renderer(config: RenderConfig):
+    """One renderer per process and settings (EGL contexts cannot be shared across processes)."""
+    from datagen.render import make_renderer
+
+    key = (config.renderer, config.width, config.height)
+    if key not in _RENDERERS:
+        _RENDERERS[key] = make_renderer(*key)
+    return _RENDERERS[key]
+
+
+def _create(group: h5py.Group, name: str, shape, dtype, config: RenderConfig, chunks=None):
+    compression = None if config.compression == "none" else config.compression
+    return group.create_dataset(name, shape=shape, dtype=dtype, chunks=chunks,
+                                compression=compression if chunks else None)
+
+
+def _write_occupancy(group: h5py.Group, prefix: str, samples, index=None) -> None:
+    arrays = {"occ_points": samples.points.astype(np.float16), "occ_labels": samples.labels,
+              "surface_points": samples.surface_points.astype(np.float16),
+              "surface_normals": samples.surface_normals.astype(np.float16)}
+    for key, value in arrays.items():
+        if index is None:
+            group.create_dataset(f"{prefix}/{key}", data=value)
+        else:
+            group[f"{prefix}/{key}"][index] = value
+
+
+def render_instance(h5: h5py.File, ref: InstanceRef, config: RenderConfig, volume, on_views=None) -> dict:
+    """Render every pose and view of ``ref`` into group ``/<ref.name>`` of ``h5``; returns timings (s)."""
+    timings = dict.fromkeys(("asset", "render", "maps", "occupancy", "write"), 0.0)
+    t0 = time.perf_counter()
+    category = get_category(ref.category)
+    obj, scale = instance_object(ref, config)
+    _, _, canonical = joint_ranges(category, obj)
+    frame = nocs_frame(obj, canonical, category.up, category.front)
+    renderer = _renderer(config)
+    renderer.load([p.mesh for p in obj.parts])
+    T, V, H, W, J, P = config.poses, config.views, config.height, config.width, len(obj.joints), len(obj.parts)
+    seed_keys = (config.seed, ref.category, ref.split, ref.index)
+    timings["asset"] += time.perf_counter() - t0
+
+    g = h5.create_group(ref.name)
+    g.attrs.update({
+        "index": ref.index, "asset": obj.name, "source": ref.source or f"procedural:{category.generator}",
+        "asset_index": -1 if ref.asset_index is None else ref.asset_index, "seed": derive_seed(*seed_keys),
+        "scale": scale, "nocs_rotation": frame.rotation, "nocs_center": frame.center,
+        "nocs_diagonal": frame.diagonal, "part_names": list(obj.part_names), "joint_names": list(obj.joint_names),
+        "joint_types": [j.type for j in obj.joints], "joint_parents": obj.parent_parts,
+        "joint_lower": [j.lower for j in obj.joints], "joint_upper": [j.upper for j in obj.joints],
+        "joint_canonical": canonical,
+    })
+    for part in obj.parts:
+        g.create_dataset(f"parts/{part.name}/vertices", data=part.mesh.vertices.astype(np.float32))
+        g.create_dataset(f"parts/{part.name}/faces", data=part.mesh.faces.astype(np.int32))
+
+    occ = config.occupancy
+    pad = occ.padding
+    t0 = time.perf_counter()
+    canonical_mesh = obj.posed_mesh(canonical).apply_transform(frame.matrix)
+    samples = occupancy_samples(canonical_mesh, (np.full(3, -pad), np.full(3, 1 + pad)), occ.near, occ.uniform,
+                                occ.surface, (occ.sigma_far, occ.sigma_near), rng_for(*seed_keys, "occupancy"))
+    timings["occupancy"] += time.perf_counter() - t0
+    _write_occupancy(g, "canonical", samples)
+
+    n_occ = occ.near + occ.uniform
+    for key, shape, dtype in (
+        ("joint_values", (T, J), np.float64), ("joint_pivot", (T, J, 3), np.float32),
+        ("joint_axis", (T, J, 3), np.float32), ("joint_value", (T, J), np.float32),
+        ("object_pose", (T, 4, 4), np.float64), ("occ_points", (T, n_occ, 3), np.float16),
+        ("occ_labels", (T, n_occ), np.uint8), ("surface_points", (T, occ.surface, 3), np.float16),
+        ("surface_normals", (T, occ.surface, 3), np.float16),
+    ):
+        _create(g, f"poses/{key}", shape, dtype, config)
+    image_sets = {
+        "rgb": ((T, V, H, W, 3), np.uint8), "depth": ((T, V, H, W), np.float32), "mask": ((T, V, H, W), np.uint8),
+        "part_ids": ((T, V, H, W), np.uint8), "nocs": ((T, V, H, W, 3), np.float16),
+        "naocs": ((T, V, H, W, 3), np.float16),
+    }
+    for key, (shape, dtype) in image_sets.items():
+        _create(g, f"views/{key}", shape, dtype, config, chunks=(1, 1, *shape[2:]))
+    for key, shape, dtype in (
+        ("intrinsics", (T, V, 3, 3), np.float64), ("extrinsics", (T, V, 4, 4), np.float64),
+        ("joint_pivot_cam", (T, V, J, 3), np.float32), ("joint_axis_cam", (T, V, J, 3), np.float32),
+        ("gamma", (T, V), np.float32), ("seed", (T, V), np.int64),
+    ):
+        _create(g, f"views/{key}", shape, dtype, config)
+
+    for t in range(T):
+        pose = sample_pose(rng_for(*seed_keys, "pose", t), category, obj, frame, config.scene)
+        labels = joint_labels(obj, pose.values, canonical, frame)
+        naocs_from_nocs = np.concatenate([np.eye(4)[None], np.linalg.inv(part_motions(labels, P))])
+        t0 = time.perf_counter()
+        posed_mesh = obj.posed_mesh(pose.values).apply_transform(frame.matrix)
+        posed = occupancy_samples(posed_mesh, volume, occ.near, occ.uniform, occ.surface,
+                                  (occ.sigma_far, occ.sigma_near), rng_for(*seed_keys, "occupancy", t))
+        timings["occupancy"] += time.perf_counter() - t0
+        t0 = time.perf_counter()
+        p = g["poses"]
+        p["joint_values"][t] = pose.values
+        p["joint_pivot"][t] = [lab.pivot for lab in labels]
+        p["joint_axis"][t] = [lab.axis for lab in labels]
+        p["joint_value"][t] = [lab.value for lab in labels]
+        p["object_pose"][t] = pose.object_pose
+        _write_occupancy(g, "poses", posed, t)
+        timings["write"] += time.perf_counter() - t0
+
+        part_poses = pose.object_pose @ obj.part_transforms(pose.values)
+        nocs_from_world = frame.matrix @ np.linalg.inv(pose.object_pose)
+        world_from_nocs = pose.object_pose @ frame.inverse
+        pivots = np.array([lab.pivot for lab in labels]).reshape(J, 3)
+        axes = np.array([lab.axis for lab in labels]).reshape(J, 3)
+        for v in range(V):
+            view_seed = derive_seed(*seed_keys, "view", t, v)
+            view = sample_view(np.random.default_rng(view_seed), category, obj, frame, pose, W, H, config.scene)
+            t0 = time.perf_counter()
+            out = renderer.render(part_poses, view.camera, view.appearance)
+            t1 = time.perf_counter()
+            mask = out.part_ids > 0
+            rgb = apply_gamma(np.where(mask[..., None], out.rgb, view.background), view.gamma)
+            nocs, naocs = nocs_maps(out.depth, out.part_ids, view.camera, nocs_from_world, naocs_from_nocs)
+            cam_from_nocs = view.camera.extrinsics @ world_from_nocs
+            t2 = time.perf_counter()
+            vg = g["views"]
+            vg["rgb"][t, v] = rgb
+            vg["depth"][t, v] = out.depth
+            vg["mask"][t, v] = mask
+            vg["part_ids"][t, v] = out.part_ids
+            vg["nocs"][t, v] = nocs
+            vg["naocs"][t, v] = naocs
+            vg["intrinsics"][t, v] = view.camera.intrinsics
+            vg["extrinsics"][t, v] = view.camera.extrinsics
+            vg["joint_pivot_cam"][t, v] = pivots @ cam_from_nocs[:3, :3].T + cam_from_nocs[:3, 3]
+            axes_cam = axes @ cam_from_nocs[:3, :3].T
+            vg["joint_axis_cam"][t, v] = axes_cam / np.linalg.norm(axes_cam, axis=-1, keepdims=True).clip(1e-12)
+            vg["gamma"][t, v] = view.gamma
+            vg["seed"][t, v] = view_seed
+            t3 = time.perf_counter()
+            timings["render"] += t1 - t0
+            timings["maps"] += t2 - t1
+            timings["write"] += t3 - t2
+        if on_views is not None:
+            on_views(V)
+    return timings
+
+
+# ---------------------------------------------------------------------- shards
+def _sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def shard_complete(path: Path, config_hash: str) -> bool:
+    """True when ``path`` is a finished shard of the dataset ``config_hash``."""
+    try:
+        with h5py.File(path, "r") as f:
+            return bool(f.attrs.get("complete", False)) and f.attrs.get("config_hash") == config_hash
+    except OSError:
+        return False
+
+
+def write_shard(shard: ShardPlan, config: RenderConfig, out: Path, volume, on_views=None) -> dict:
+    """Render ``shard`` to ``out/<relpath>`` atomically; returns its timings."""
+    final = out / shard.relpath
+    final.parent.mkdir(parents=True, exist_ok=True)
+    for stale in final.parent.glob(f"{final.name}.partial-*"):  # left by a killed run
+        stale.unlink(missing_ok=True)
+    partial = final.with_name(f"{final.name}.partial-{os.getpid()}")
+    timings: dict[str, float] = {}
+    try:
+        with h5py.File(partial, "w", libver="latest") as h5:
+            h5.attrs.update({"format_version": FORMAT_VERSION, "category": shard.category, "split": shard.split,
+                             "shard_index": shard.index, "config_hash": config.hash, "complete": False,
+                             "instances": [r.name for r in shard.instances]})
+            for ref in shard.instances:
+                for key, value in render_instance(h5, ref, config, volume, on_views).items():
+                    timings[key] = timings.get(key, 0.0) + value
+            h5.attrs["complete"] = True
+        with open(partial, "rb") as f:
+            os.fsync(f.fileno())
+        os.replace(partial, final)
+    except OSError as error:
+        partial.unlink(missing_ok=True)
+        raise OSError(f"writing shard {final}: {error.strerror or error}") from error
+    finally:
+        partial.unlink(missing_ok=True)
+    return timings
+
+
+# ------------------------------------------------------------------- manifest
+def write_manifest(out: Path, plan: DatasetPlan) -> dict:
+    """Write ``manifest.json`` (atomically) and ``DATASET_CARD.md`` for a complete ``plan``."""
+    config = plan.config
+    shards, splits, total_bytes, total_views = [], {}, 0, 0
+    for shard in plan.shards:
+        path = out / shard.relpath
+        if not shard_complete(path, config.hash):
+            raise ValueError(f"shard {shard.relpath} is missing or incomplete; run the same command again")
+        size = path.stat().st_size
+        views = len(shard.instances) * config.poses * config.views
+        shards.append({"path": shard.relpath, "category": shard.category, "split": shard.split,
+                       "instances": [r.name for r in shard.instances], "poses": config.poses,
+                       "views": views, "bytes": size, "sha256": _sha256(path)})
+        splits.setdefault(shard.category, {}).setdefault(shard.split, []).extend(r.name for r in shard.instances)
+        total_bytes += size
+        total_views += views
+    categories = {}
+    for name in config.categories:
+        c = get_category(name)
+        categories[name] = {
+            "parts": list(c.parts), "joints": [{"name": j.name, "type": j.type, "parent": j.parent, "child": j.child,
+                                                "unit": j.unit, "range": list(j.range), "canonical": j.canonical}
+                                               for j in c.joints],
+            "canonical_volume": [[-config.occupancy.padding] * 3, [1 + config.occupancy.padding] * 3],
+            "posed_volume": plan.volumes[name],
+        }
+        splits.setdefault(name, {}).setdefault("train", [])
+        splits[name].setdefault("test", [])
+    manifest = {
+        "format_version": FORMAT_VERSION, "generator": {"name": "datagen", "version": __version__},
+        "config": config.to_dict(), "config_hash": config.hash, "seed": config.seed,
+        "categories": categories, "splits": splits, "shards": shards, "broken_assets": plan.broken,
+        "totals": {"views": total_views, "bytes": total_bytes, "shards": len(shards)},
+    }
+    card = (Path(__file__).resolve().parents[1] / "dataset_card.md").read_text().format(
+        format_version=FORMAT_VERSION, generator_version=__version__, seed=config.seed, config_hash=config.hash,
+        categories=", ".join(config.categories), num_views=total_views, num_shards=len(shards),
+        total_bytes=f"{total_bytes / 1e6:.1f} MB", compression=config.compression, occ_near=config.occupancy.near,
+        occ_uniform=config.occupancy.uniform, occ_surface=config.occupancy.surface)
+    _atomic_write(out / "DATASET_CARD.md", card)
+    _atomic_write(out / "manifest.json", json.dumps(manifest, indent=2) + "\n")
+    return manifest
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+# ------------------------------------------------------------------------- run
+def prepare_output(out: Path, config: RenderConfig, overwrite: bool) -> None:
+    """Claim ``out`` for ``config``: refuse a different config unless ``overwrite``."""
+    record = out / RUN_RECORD
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        if record.exists():
+            previous = json.loads(record.read_text())
+            if previous.get("config_hash") != config.hash:
+                if not overwrite:
+                    raise ValueError(f"{out} holds a dataset with another config (hash {previous.get('config_hash')},"
+                                     f" this run {config.hash}); use --overwrite to replace it or --out elsewhere")
+                for name in set(previous.get("config", {}).get("categories", [])) | set(config.categories):
+                    shutil.rmtree(out / name, ignore_errors=True)
+                for name in ("manifest.json", "DATASET_CARD.md"):
+                    (out / name).unlink(missing_ok=True)
+        elif overwrite:
+            for name in config.categories:
+                shutil.rmtree(out / name, ignore_errors=True)
+            (out / "manifest.json").unlink(missing_ok=True)
+        record.parent.mkdir(exist_ok=True)
+        _atomic_write(record, json.dumps({"config_hash": config.hash, "config": config.to_dict()}, indent=2))
+    except PermissionError as error:
+        raise ValueError(f"output folder {out} is not writable: {error.strerror}") from error
+
+
+_QUEUE = None
+
+
+def _init_worker(queue) -> None:
+    global _QUEUE
+    _QUEUE = queue
+
+
+def _worker(shard: ShardPlan, config: RenderConfig, out: str, volume) -> dict:
+    return write_shard(shard, config, Path(out), volume, on_views=lambda n: _QUEUE.put(n))
+
+
+@dataclass
+class RunResult:
+    manifest: dict | None
+    rendered: list[str]
+    skipped: list[str]
+    timings: dict
+    seconds: float
+
+
+def run(config: RenderConfig, out: str | Path, workers: int = 1, shard: tuple[int, int] | None = None,
+        overwrite: bool = False, progress: bool = True, on_broken: str = "stop") -> RunResult:
+    """Render the dataset of ``config`` into ``out`` (resuming what is complete).
+
+    ``shard=(i, n)`` renders only shards ``k`` with ``k % n == i`` (cluster array jobs);
+    the manifest is written by whichever call finds every shard complete.
+    """
+    from tqdm import tqdm
+
+    start = time.perf_counter()
+    out = Path(out)
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
+    if shard is not None and not 0 <= shard[0] < shard[1]:
+        raise ValueError(f"--shard must be i/N with 0 <= i < N, got {shard[0]}/{shard[1]}")
+    plan = plan_dataset(config, on_broken, log=lambda s: print(s, file=sys.stderr))
+    prepare_output(out, config, overwrite)
+    mine = [s for k, s in enumerate(plan.shards) if shard is None or k % shard[1] == shard[0]]
+    todo = [s for s in mine if not shard_complete(out / s.relpath, config.hash)]
+    skipped = [s.relpath for s in mine if s not in todo]
+    total_views = sum(len(s.instances) for s in todo) * config.poses * config.views
+    timings: dict[str, float] = {}
+
+    def add(t: dict) -> None:
+        for key, value in t.items():
+            timings[key] = timings.get(key, 0.0) + value
+
+    with tqdm(total=total_views, unit="view", desc="render", disable=not progress, smoothing=0.05) as bar:
+        if workers == 1 or len(todo) <= 1:
+            for s in todo:
+                add(write_shard(s, config, out, plan.volumes[s.category], on_views=bar.update))
+        else:
+            ctx = get_context("spawn")
+            queue = ctx.Manager().Queue()
+            with ProcessPoolExecutor(min(workers, len(todo)), mp_context=ctx, initializer=_init_worker,
+                                     initargs=(queue,)) as pool:
+                futures = {pool.submit(_worker, s, config, str(out), plan.volumes[s.category]) for s in todo}
+                pending = futures
+                while pending:
+                    done, pending = wait(pending, timeout=0.2)
+                    while not queue.empty():
+                        bar.update(queue.get())
+                    for future in done:
+                        add(future.result())
+                while not queue.empty():
+                    bar.update(queue.get())
+    complete = all(shard_complete(out / s.relpath, config.hash) for s in plan.shards)
+    manifest = write_manifest(out, plan) if complete else None
+    return RunResult(manifest, [s.relpath for s in todo], skipped, timings, time.perf_counter() - start)

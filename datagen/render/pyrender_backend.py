@@ -1,0 +1,118 @@
+"""The default renderer: pyrender with EGL (Mesa llvmpipe on CPU, no display).
+
+Two passes per view (see ``shared/PLATFORM.md``): a shaded colour pass (4x MSAA)
+for RGB, and a flat ``RenderFlags.SEG`` pass, centre-sampled, whose depth is
+exact and whose colours carry part ids. Geometry is uploaded once per object;
+poses, camera, materials and lights change per view without re-uploading.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+
+import numpy as np
+
+os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
+if not hasattr(np, "infty"):  # pyrender 0.1.45 uses the alias removed in numpy 2
+    np.infty = np.inf
+
+import pyrender  # noqa: E402
+import trimesh  # noqa: E402
+
+from datagen.render.base import CV_TO_GL, Appearance, Camera, RenderedView  # noqa: E402
+
+#: Near/far clipping planes in metres: objects are 0.1-2 m large, seen from 0.2-6 m.
+Z_NEAR, Z_FAR = 0.01, 50.0
+
+
+class PyrenderRenderer:
+    """Renders one articulated object at a time; create one per process."""
+
+    name = "pyrender"
+
+    def __init__(self, width: int, height: int):
+        self.width, self.height = int(width), int(height)
+        self._renderer = pyrender.OffscreenRenderer(self.width, self.height)
+        self._scene: pyrender.Scene | None = None
+        self._part_nodes: list[pyrender.Node] = []
+        self._materials: list[pyrender.MetallicRoughnessMaterial] = []
+        self._light_nodes: list[pyrender.Node] = []
+        self._camera_node: pyrender.Node | None = None
+
+    def load(self, part_meshes: list[trimesh.Trimesh]) -> None:
+        """Upload an object's part meshes (object frame, zero configuration)."""
+        scene = pyrender.Scene(bg_color=(0, 0, 0, 0), ambient_light=(0.3, 0.3, 0.3))
+        self._part_nodes, self._materials = [], []
+        for mesh in part_meshes:
+            material = pyrender.MetallicRoughnessMaterial(baseColorFactor=(0.7, 0.7, 0.7, 1.0),
+                                                          metallicFactor=0.0, roughnessFactor=0.6)
+            node = scene.add(pyrender.Mesh.from_trimesh(mesh, material=material, smooth=False))
+            self._part_nodes.append(node)
+            self._materials.append(material)
+        self._camera_node = None
+        self._light_nodes = []
+        self._scene = scene
+
+    def render(self, part_poses: np.ndarray, camera: Camera, appearance: Appearance) -> RenderedView:
+        """Render the loaded object with part ``part_poses`` (P, 4, 4) object-at-zero -> world."""
+        if self._scene is None:
+            raise RuntimeError("call load() with the object's part meshes before render()")
+        if (camera.width, camera.height) != (self.width, self.height):
+            raise ValueError(f"camera is {camera.width}x{camera.height}, renderer is {self.width}x{self.height}")
+        scene = self._scene
+        for node, material, pose, color, metal, rough in zip(
+            self._part_nodes, self._materials, part_poses, appearance.part_colors,
+            appearance.metallic, appearance.roughness, strict=True,
+        ):
+            scene.set_pose(node, pose)
+            material.baseColorFactor = np.array([*color, 1.0])
+            material.metallicFactor = metal
+            material.roughnessFactor = rough
+        self._set_camera(camera)
+        self._set_lights(appearance)
+        scene.ambient_light = np.asarray(appearance.ambient)
+        scene.bg_color = np.array([*appearance.background, 1.0])
+
+        t0 = time.perf_counter()
+        color, _ = self._renderer.render(scene)
+        t1 = time.perf_counter()
+        seg_map = {node: (i + 1, i + 1, i + 1) for i, node in enumerate(self._part_nodes)}
+        seg, depth = self._renderer.render(scene, flags=pyrender.RenderFlags.SEG, seg_node_map=seg_map)
+        t2 = time.perf_counter()
+        return RenderedView(
+            rgb=np.ascontiguousarray(color[..., :3]),
+            depth=depth.astype(np.float32),
+            part_ids=np.ascontiguousarray(seg[..., 0]).astype(np.uint8),
+            timings={"color": t1 - t0, "seg": t2 - t1},
+        )
+
+    def _set_camera(self, camera: Camera) -> None:
+        k = camera.intrinsics
+        cam = pyrender.IntrinsicsCamera(k[0, 0], k[1, 1], k[0, 2], k[1, 2], znear=Z_NEAR, zfar=Z_FAR)
+        if self._camera_node is not None:
+            self._scene.remove_node(self._camera_node)
+        self._camera_node = self._scene.add(cam, pose=camera.camera_to_world @ CV_TO_GL)
+
+    def _set_lights(self, appearance: Appearance) -> None:
+        for node in self._light_nodes:
+            self._scene.remove_node(node)
+        self._light_nodes = []
+        for light in appearance.lights:
+            pose = _look_along(np.asarray(light.direction, dtype=np.float64))
+            node = self._scene.add(pyrender.DirectionalLight(color=light.color, intensity=light.intensity), pose=pose)
+            self._light_nodes.append(node)
+
+    def close(self) -> None:
+        self._renderer.delete()
+
+
+def _look_along(direction: np.ndarray) -> np.ndarray:
+    """A pose whose -z axis points along ``direction`` (pyrender lights shine along -z)."""
+    z = -direction / np.linalg.norm(direction)
+    helper = np.array([0.0, 1.0, 0.0]) if abs(z[1]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    x = np.cross(helper, z)
+    x /= np.linalg.norm(x)
+    pose = np.eye(4)
+    pose[:3, :3] = np.stack([x, np.cross(z, x), z], axis=1)
+    return pose

@@ -1,0 +1,85 @@
+"""``datagen render`` from the command line: resume after kill -9, bad input."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from datagen.cli import main
+
+from .conftest import dataset_arrays
+
+TINY = ["--category", "box_lid", "--poses", "2", "--views", "2", "--instances", "3", "--test-instances", "1",
+        "--resolution", "64x48", "--no-progress"]
+
+
+def _render(args):
+    return CliRunner().invoke(main, ["render", *args])
+
+
+def test_cli_render_writes_a_dataset(box_lid_manifests, tmp_path):
+    result = _render([*TINY, "--out", str(tmp_path / "d")])
+    assert result.exit_code == 0, result.output
+    assert "16 views" in result.output
+    assert (tmp_path / "d" / "manifest.json").exists()
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--category", "toaster"], "Unknown value toaster. Valid values are: all, box_lid"),
+    (["--category", "box_lid", "--poses", "0"], "--poses"),
+    (["--category", "box_lid", "--views", "-1"], "--views"),
+    (["--category", "box_lid", "--instances", "-2"], "--instances"),
+    (["--category", "box_lid", "--resolution", "320by240"], "expected WIDTHxHEIGHT"),
+    (["--category", "box_lid", "--shard", "4/4"], "expected 0 <= i < N"),
+    (["--recipe", "nonexistent"], "Unknown recipe 'nonexistent'"),
+    ([], "give --category or --recipe"),
+])
+def test_bad_input_exits_2_and_writes_nothing(box_lid_manifests, tmp_path, args, message):
+    out = tmp_path / "d"
+    result = _render([*args, "--out", str(out), "--no-progress"])
+    assert result.exit_code == 2
+    assert message in result.output
+    assert not out.exists()
+
+
+def test_unwritable_output_is_a_clean_error(box_lid_manifests, tmp_path):
+    if os.geteuid() == 0:
+        target = "/proc/datagen-out"  # root ignores permission bits; /proc refuses new folders
+    else:
+        locked = tmp_path / "locked"
+        locked.mkdir(mode=0o500)
+        target = str(locked / "d")
+    result = _render([*TINY, "--out", target])
+    assert result.exit_code == 2
+    assert "Error:" in result.output and "Traceback" not in result.output
+
+
+@pytest.mark.slow
+def test_kill_9_then_rerun_gives_the_uninterrupted_dataset(box_lid_manifests, tmp_path):
+    killed = tmp_path / "killed"
+    # 3 train instances fill shard 0; 4 test instances keep shard 1 busy when we kill
+    command = [sys.executable, "-m", "datagen.cli", "render", *TINY, "--test-instances", "4", "--out", str(killed)]
+    process = subprocess.Popen(command, env=os.environ.copy(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    deadline = time.time() + 60
+    while time.time() < deadline and not list(killed.rglob("shard-*.h5")):
+        time.sleep(0.02)
+    process.send_signal(signal.SIGKILL)
+    process.wait()
+    assert list(killed.rglob("shard-*.h5")), process.stderr.read().decode()
+    assert not (killed / "manifest.json").exists()
+
+    resumed = _render([*TINY, "--test-instances", "4", "--out", str(killed)])
+    assert resumed.exit_code == 0, resumed.output
+    assert "1 already complete" in resumed.output, "complete shards from the killed run must be kept"
+    clean = tmp_path / "clean"
+    assert _render([*TINY, "--test-instances", "4", "--out", str(clean)]).exit_code == 0
+    a, b = dataset_arrays(killed), dataset_arrays(clean)
+    assert a.keys() == b.keys()
+    for key in a:
+        np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+    assert not list(killed.rglob("*.partial-*"))

@@ -1,0 +1,181 @@
+"""End-to-end tests of ``datagen render`` on the analytic box_lid category."""
+
+import json
+
+import h5py
+import numpy as np
+import pytest
+
+from datagen.frames import NocsFrame
+from datagen.kinematics import joint_motion
+from datagen.render.job import plan_dataset, run
+
+from .conftest import dataset_arrays, tiny_config
+
+
+def _instance(out, split="train", shard=0):
+    f = h5py.File(out / f"box_lid/{split}/shard-{shard:05d}.h5", "r")
+    return f, f[f.attrs["instances"][0]]
+
+
+def _box_distance(points, low, high):
+    """Unsigned distance of points (N, 3) to the surface of the box [low, high]."""
+    inside = np.all((points > low) & (points < high), axis=1)
+    outside = np.linalg.norm(np.maximum(np.maximum(low - points, points - high), 0), axis=1)
+    to_face = np.minimum(points - low, high - points).min(axis=1)
+    return np.where(inside, to_face, outside)
+
+
+@pytest.fixture
+def dataset(box_lid_manifests, tmp_path):
+    out = tmp_path / "data"
+    result = run(tiny_config(), out, progress=False)
+    return out, result
+
+
+def test_manifest_lists_complete_shards(dataset):
+    out, result = dataset
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest == json.loads(json.dumps(result.manifest))
+    assert [s["path"] for s in manifest["shards"]] == [
+        "box_lid/train/shard-00000.h5", "box_lid/train/shard-00001.h5", "box_lid/test/shard-00000.h5"]
+    assert manifest["totals"]["views"] == 3 * 2 * 2
+    assert manifest["splits"]["box_lid"] == {"train": ["train_00000", "train_00001"], "test": ["test_00000"]}
+    assert (out / "DATASET_CARD.md").read_text().count("views/naocs") == 1
+    assert not list(out.rglob("*.partial-*"))
+
+
+def _part_boxes(inst):
+    """Analytic box bounds of each part at zero configuration, object frame."""
+    boxes = {}
+    for name in ("box", "lid"):
+        v = inst[f"parts/{name}/vertices"][:]
+        boxes[name] = (v.min(0).astype(np.float64), v.max(0).astype(np.float64))
+    return boxes
+
+
+def test_nocs_and_naocs_lie_on_the_analytic_boxes(dataset):
+    out, _ = dataset
+    f, inst = _instance(out)
+    frame = NocsFrame(inst.attrs["nocs_rotation"], inst.attrs["nocs_center"], float(inst.attrs["nocs_diagonal"]))
+    boxes = _part_boxes(inst)
+    origin_lower = inst.attrs["joint_lower"]
+    assert origin_lower[0] == 0.0
+    hinge_origin = np.array([0.0, boxes["lid"][0][1], boxes["box"][0][2]])
+    seen_lid = 0
+    for t in range(2):
+        q = inst["poses/joint_values"][t]
+        lid_motion = joint_motion("revolute", hinge_origin, [-1, 0, 0], q[0])
+        for v in range(2):
+            ids = inst["views/part_ids"][t, v]
+            nocs = inst["views/nocs"][t, v].astype(np.float64)
+            naocs = inst["views/naocs"][t, v].astype(np.float64)
+            assert np.all(nocs[ids == 0] == 0)
+            for part, pid in (("box", 1), ("lid", 2)):
+                mask = ids == pid
+                if not mask.any():
+                    continue
+                posed = frame.from_nocs(nocs[mask])
+                if part == "lid":
+                    posed = posed @ np.linalg.inv(lid_motion)[:3, :3].T + np.linalg.inv(lid_motion)[:3, 3]
+                    seen_lid += mask.sum()
+                low, high = boxes[part]
+                # float16 NOCS storage: 1e-3 NOCS units (times the diagonal in metres)
+                assert np.percentile(_box_distance(posed, low, high), 99) < 1e-3 * frame.diagonal
+                # canonical articulation is closed (0 deg): NAOCS = zero-configuration geometry
+                canonical = frame.from_nocs(naocs[mask])
+                assert np.percentile(_box_distance(canonical, low, high), 99) < 1e-3 * frame.diagonal
+    assert seen_lid > 0
+    f.close()
+
+
+def test_part_ids_match_the_links(dataset):
+    out, _ = dataset
+    f, inst = _instance(out)
+    frame = NocsFrame(inst.attrs["nocs_rotation"], inst.attrs["nocs_center"], float(inst.attrs["nocs_diagonal"]))
+    boxes = _part_boxes(inst)
+    naocs = inst["views/naocs"][:].reshape(-1, 3).astype(np.float64)
+    ids = inst["views/part_ids"][:].reshape(-1)
+    points = frame.from_nocs(naocs[ids > 0])
+    d_box = _box_distance(points, *boxes["box"])
+    d_lid = _box_distance(points, *boxes["lid"])
+    nearest = np.where(d_box < d_lid, 1, 2)
+    assert np.mean(nearest == ids[ids > 0]) > 0.99
+    f.close()
+
+
+def test_joint_pivot_lies_on_the_hinge_and_projects_into_the_image(dataset):
+    out, _ = dataset
+    f, inst = _instance(out)
+    boxes = _part_boxes(inst)
+    hinge_origin = np.array([0.0, boxes["lid"][0][1], boxes["box"][0][2]])
+    for t in range(2):
+        object_pose = inst["poses/object_pose"][t]
+        for v in range(2):
+            extrinsics = inst["views/extrinsics"][t, v]
+            pivot_cam = inst["views/joint_pivot_cam"][t, v, 0].astype(np.float64)
+            axis_cam = inst["views/joint_axis_cam"][t, v, 0].astype(np.float64)
+            to_object = np.linalg.inv(extrinsics @ object_pose)
+            pivot = to_object[:3, :3] @ pivot_cam + to_object[:3, 3]
+            axis = to_object[:3, :3] @ axis_cam
+            # the hinge line is x-parallel through hinge_origin (object frame)
+            assert abs(abs(axis[0]) - 1) < 1e-5
+            assert np.linalg.norm((pivot - hinge_origin)[1:]) < 1e-5
+            uv = inst["views/intrinsics"][t, v] @ pivot_cam
+            col, row = uv[:2] / uv[2]
+            assert 0 <= col < 64 and 0 <= row < 48
+    f.close()
+
+
+def test_occupancy_agrees_with_analytic_boxes(dataset):
+    out, _ = dataset
+    f, inst = _instance(out)
+    frame = NocsFrame(inst.attrs["nocs_rotation"], inst.attrs["nocs_center"], float(inst.attrs["nocs_diagonal"]))
+    boxes = _part_boxes(inst)
+    points = frame.from_nocs(inst["canonical/occ_points"][:].astype(np.float64))
+    labels = inst["canonical/occ_labels"][:]
+    analytic = np.zeros(len(points), dtype=bool)
+    for low, high in boxes.values():
+        analytic |= np.all((points > low) & (points < high), axis=1)
+    # float16 storage moves points by <= 1e-3 NOCS units: ignore points that close to a face
+    clear = np.minimum.reduce([_box_distance(points, *b) for b in boxes.values()]) > 1e-3 * frame.diagonal
+    assert np.mean(labels[clear] == analytic[clear]) == 1.0
+    assert 0.05 < labels.mean() < 0.95
+    f.close()
+
+
+def test_plan_is_deterministic_and_splits_disjoint(box_lid_manifests):
+    a, b = plan_dataset(tiny_config()), plan_dataset(tiny_config())
+    assert a.shards == b.shards and a.volumes == b.volumes
+    train = {r.asset_index for s in a.shards if s.split == "train" for r in s.instances}
+    test = {r.asset_index for s in a.shards if s.split == "test" for r in s.instances}
+    assert train and test and not train & test
+
+
+def test_identical_arrays_whatever_the_worker_count(box_lid_manifests, tmp_path):
+    run(tiny_config(), tmp_path / "one", workers=1, progress=False)
+    run(tiny_config(), tmp_path / "two", workers=2, progress=False)
+    one, two = dataset_arrays(tmp_path / "one"), dataset_arrays(tmp_path / "two")
+    assert one.keys() == two.keys() and len(one) > 20
+    for key in one:
+        np.testing.assert_array_equal(one[key], two[key], err_msg=key)
+
+
+def test_rerun_skips_complete_shards_and_other_config_refuses(box_lid_manifests, tmp_path):
+    out = tmp_path / "data"
+    run(tiny_config(), out, progress=False)
+    again = run(tiny_config(), out, progress=False)
+    assert again.rendered == [] and len(again.skipped) == 3
+    with pytest.raises(ValueError, match="another config.*--overwrite"):
+        run(tiny_config(poses=3), out, progress=False)
+    replaced = run(tiny_config(poses=3), out, progress=False, overwrite=True)
+    assert replaced.manifest["totals"]["views"] == 3 * 3 * 2
+
+
+def test_shard_jobs_split_the_work_and_the_last_writes_the_manifest(box_lid_manifests, tmp_path):
+    out = tmp_path / "data"
+    first = run(tiny_config(), out, shard=(0, 2), progress=False)
+    assert first.manifest is None and len(first.rendered) == 2
+    assert not (out / "manifest.json").exists()
+    second = run(tiny_config(), out, shard=(1, 2), progress=False)
+    assert second.manifest is not None and len(second.rendered) == 1
