@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import click
@@ -112,7 +113,8 @@ def _parse_shard(ctx, param, value):
 @click.option("--on-broken", type=click.Choice(["stop", "skip"]), default="stop", show_default=True,
               help="What to do with a broken --source asset.")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("data"), show_default=True)
-@click.option("--workers", type=click.IntRange(min=1), default=1, show_default=True, help="Local worker processes.")
+@click.option("--workers", type=click.IntRange(min=1), default=lambda: os.cpu_count() or 1,
+              show_default="number of CPUs", help="Local worker processes (outputs do not depend on it).")
 @click.option("--shard", callback=_parse_shard, metavar="i/N", help="Render only every N-th shard from i (array jobs).")
 @click.option("--overwrite", is_flag=True, help="Replace a dataset with another config in --out.")
 @click.option("--progress/--no-progress", default=True, show_default=True)

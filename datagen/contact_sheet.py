@@ -39,7 +39,7 @@ def render_contact_sheet(category: Category, objects: Sequence[ArticulatedObject
     columns = 3
     sheet = Image.new("RGB", (columns * width, len(objects) * (height + LABEL_HEIGHT)), "white")
     draw = ImageDraw.Draw(sheet)
-    lights = (Light(np.array([-0.4, -1.0, -0.6]), intensity=3.0), Light(np.array([0.6, -0.3, -0.8]), intensity=1.5))
+    lights = (Light(np.array([-0.4, -1.0, -0.6]), intensity=1.2), Light(np.array([0.6, -0.3, -0.8]), intensity=0.6))
     try:
         for row, obj in enumerate(objects):
             renderer.load([p.mesh for p in obj.parts])
@@ -52,7 +52,7 @@ def render_contact_sheet(category: Category, objects: Sequence[ArticulatedObject
                                   np.radians(35), np.radians(25))
             appearance = Appearance(
                 tuple(SHEET_COLORS[i % len(SHEET_COLORS)] for i in range(len(obj.parts))),
-                (0.0,) * len(obj.parts), (0.7,) * len(obj.parts), lights, (0.35, 0.35, 0.35), (1.0, 1.0, 1.0))
+                (0.0,) * len(obj.parts), (0.7,) * len(obj.parts), lights, (0.25, 0.25, 0.25), (1.0, 1.0, 1.0))
             y = row * (height + LABEL_HEIGHT)
             for col, (label, values) in enumerate(presets):
                 view = renderer.render(obj.part_transforms(values), camera, appearance)

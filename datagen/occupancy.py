@@ -1,8 +1,12 @@
 """Occupancy labels and surface samples for training and evaluation (NOCS frame).
 
-Inside tests use the generalised winding number (libigl), which is right for
-open meshes too (real PartNet-Mobility parts are rarely watertight; ray parity
-is not).
+Inside tests are made part by part and OR-ed (so touching or overlapping parts
+are fine). An open part uses the generalised winding number (libigl), which is
+right for open meshes (real PartNet-Mobility parts are rarely watertight; ray
+parity is not). A watertight part uses embree ray parity, which gives the same
+labels on closed meshes and is ~10x faster on thin procedural parts where most
+noisy samples sit close to the surface (measured: 37 ms vs 490 ms for 32k points
+on a laptop, identical labels).
 """
 
 from __future__ import annotations
@@ -29,6 +33,17 @@ def inside(mesh: trimesh.Trimesh, points: np.ndarray) -> np.ndarray:
     return igl.fast_winding_number(vertices, faces, np.ascontiguousarray(points)) > WINDING_THRESHOLD
 
 
+def inside_parts(meshes: list[trimesh.Trimesh], points: np.ndarray) -> np.ndarray:
+    """(N,) bool: inside any of ``meshes`` (see the module docstring for the method per part)."""
+    points = np.asarray(points, dtype=np.float64)
+    result = np.zeros(len(points), dtype=bool)
+    for mesh in meshes:
+        if len(mesh.faces) == 0:
+            continue
+        result |= mesh.contains(points) if mesh.is_watertight else inside(mesh, points)
+    return result
+
+
 def sample_surface(mesh: trimesh.Trimesh, count: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     """``count`` points uniformly on the surface (area-weighted) and their face normals, (count, 3) each."""
     areas = mesh.area_faces
@@ -51,18 +66,19 @@ class OccupancySamples:
     surface_normals: np.ndarray
 
 
-def occupancy_samples(mesh: trimesh.Trimesh, volume: tuple[np.ndarray, np.ndarray], near: int, uniform: int,
+def occupancy_samples(parts: list[trimesh.Trimesh], volume: tuple[np.ndarray, np.ndarray], near: int, uniform: int,
                       surface: int, sigmas: tuple[float, float], rng: np.random.Generator) -> OccupancySamples:
-    """Training samples of ``mesh`` (NOCS frame): ``near`` noisy surface points (half per sigma),
+    """Training samples of the shape made of ``parts`` (NOCS frame): ``near`` noisy surface points (half per sigma),
     ``uniform`` points in the axis-aligned ``volume`` (low (3,), high (3,)), and ``surface`` points
     with normals."""
     low, high = (np.asarray(v, dtype=np.float64) for v in volume)
+    mesh = trimesh.util.concatenate(parts)
     half = near // 2
     base, _ = sample_surface(mesh, near, rng)
     sigma = np.concatenate([np.full(half, sigmas[0]), np.full(near - half, sigmas[1])])
     noisy = base + rng.normal(size=base.shape) * sigma[:, None]
     box = low + rng.random((uniform, 3)) * (high - low)
     points = np.concatenate([noisy, box])
-    labels = inside(mesh, points).astype(np.uint8)
+    labels = inside_parts(parts, points).astype(np.uint8)
     surface_points, normals = sample_surface(mesh, surface, rng)
     return OccupancySamples(points, labels, surface_points, normals)

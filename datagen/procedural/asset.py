@@ -87,7 +87,9 @@ class AssetSpec:
 
 
 def _num(x: float) -> str:
-    return f"{float(x):.{FLOAT_DIGITS}g}"
+    """URDF numbers: shortest repr that round-trips exactly (limits must contain the
+    manifest's ranges to the last bit: 90 degrees written as 1.5707963 would not)."""
+    return repr(float(x))
 
 
 def _vec(v) -> str:
@@ -149,7 +151,8 @@ def write_asset(spec: AssetSpec, folder: str | Path) -> Path:
         "joints": {j.name: j.name for j in spec.joints},
         "params": _jsonable(spec.params),
     }
-    (folder / f"{spec.name}.json").write_text(json.dumps(mapping, indent=2, sort_keys=True) + "\n")
+    # insertion order, not sorted: the order of "parts" is the order of part ids
+    (folder / f"{spec.name}.json").write_text(json.dumps(mapping, indent=2) + "\n")
     return urdf
 
 
@@ -161,5 +164,5 @@ def _jsonable(value):
     if isinstance(value, np.generic):
         value = value.item()
     if isinstance(value, float):
-        return float(_num(value))
+        return float(f"{value:.{FLOAT_DIGITS}g}")
     return value

@@ -257,8 +257,8 @@ def render_instance(h5: h5py.File, ref: InstanceRef, config: RenderConfig, volum
     occ = config.occupancy
     pad = occ.padding
     t0 = time.perf_counter()
-    canonical_mesh = obj.posed_mesh(canonical).apply_transform(frame.matrix)
-    samples = occupancy_samples(canonical_mesh, (np.full(3, -pad), np.full(3, 1 + pad)), occ.near, occ.uniform,
+    canonical_parts = [m.apply_transform(frame.matrix) for m in obj.posed_part_meshes(canonical)]
+    samples = occupancy_samples(canonical_parts, (np.full(3, -pad), np.full(3, 1 + pad)), occ.near, occ.uniform,
                                 occ.surface, (occ.sigma_far, occ.sigma_near), rng_for(*seed_keys, "occupancy"))
     timings["occupancy"] += time.perf_counter() - t0
     _write_occupancy(g, "canonical", samples)
@@ -291,8 +291,8 @@ def render_instance(h5: h5py.File, ref: InstanceRef, config: RenderConfig, volum
         labels = joint_labels(obj, pose.values, canonical, frame)
         naocs_from_nocs = np.concatenate([np.eye(4)[None], np.linalg.inv(part_motions(labels, P))])
         t0 = time.perf_counter()
-        posed_mesh = obj.posed_mesh(pose.values).apply_transform(frame.matrix)
-        posed = occupancy_samples(posed_mesh, volume, occ.near, occ.uniform, occ.surface,
+        posed_parts = [m.apply_transform(frame.matrix) for m in obj.posed_part_meshes(pose.values)]
+        posed = occupancy_samples(posed_parts, volume, occ.near, occ.uniform, occ.surface,
                                   (occ.sigma_far, occ.sigma_near), rng_for(*seed_keys, "occupancy", t))
         timings["occupancy"] += time.perf_counter() - t0
         t0 = time.perf_counter()
@@ -473,6 +473,9 @@ _QUEUE = None
 def _init_worker(queue) -> None:
     global _QUEUE
     _QUEUE = queue
+    # llvmpipe starts one raster thread per core in every process; with one worker
+    # per core they only contend (measured: 1.5x faster renders with 1 thread each).
+    os.environ.setdefault("LP_NUM_THREADS", "1")
 
 
 def _worker(shard: ShardPlan, config: RenderConfig, out: str, volume) -> dict:

@@ -45,11 +45,16 @@ class PyrenderRenderer:
         scene = pyrender.Scene(bg_color=(0, 0, 0, 0), ambient_light=(0.3, 0.3, 0.3))
         self._part_nodes, self._materials = [], []
         for mesh in part_meshes:
+            # geometry only: loaded meshes carry default per-face colours, which pyrender
+            # would multiply into (and so override) the per-view material colour
+            mesh = trimesh.Trimesh(mesh.vertices, mesh.faces, process=False)
             material = pyrender.MetallicRoughnessMaterial(baseColorFactor=(0.7, 0.7, 0.7, 1.0),
                                                           metallicFactor=0.0, roughnessFactor=0.6)
-            node = scene.add(pyrender.Mesh.from_trimesh(mesh, material=material, smooth=False))
+            render_mesh = pyrender.Mesh.from_trimesh(mesh, material=material, smooth=False)
+            node = scene.add(render_mesh)
             self._part_nodes.append(node)
-            self._materials.append(material)
+            # the primitive holds its own copy of the material: change that one per view
+            self._materials.append(render_mesh.primitives[0].material)
         self._camera_node = None
         self._light_nodes = []
         self._scene = scene

@@ -98,7 +98,7 @@ def sample_view(rng: np.random.Generator, category: Category, obj: ArticulatedOb
         az, el = rng.uniform(-np.pi, np.pi), rng.uniform(np.radians(20), np.radians(85))
         direction = -np.array([np.cos(el) * np.sin(az), np.sin(el), np.cos(el) * np.cos(az)])
         tint = 1.0 - rng.uniform(0.0, 0.25, 3)
-        lights.append(Light(direction, tuple(float(t) for t in tint), float(rng.uniform(1.5, 4.0))))
+        lights.append(Light(direction, tuple(float(t) for t in tint), float(rng.uniform(1.0, 3.0))))
     background = procedural_background(rng, height, width, scene.textured_background)
     appearance = Appearance(
         pose.part_colors, pose.metallic, pose.roughness, tuple(lights),
