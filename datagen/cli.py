@@ -164,5 +164,125 @@ def render(category, recipe, poses, views, train_instances, test_instances, reso
                    f"({len(result.rendered)} rendered, {len(result.skipped)} already complete) in {result.seconds:.1f} s")
 
 
+# ---------------------------------------------------------------- reading datasets
+def _names_option(ctx, param, value):
+    """``a,b`` -> ("a", "b"); None stays None (= all)."""
+    if value is None:
+        return None
+    names = tuple(v.strip() for v in value.split(",") if v.strip())
+    if not names:
+        raise click.BadParameter(f"expected comma-separated names, got {value!r}")
+    return names
+
+
+def _indices_option(ctx, param, value):
+    """``0,2,5`` -> (0, 2, 5); None stays None (= all)."""
+    if value is None:
+        return None
+    try:
+        indices = tuple(int(v) for v in value.split(",") if v.strip())
+    except ValueError:
+        raise click.BadParameter(f"expected comma-separated indices such as 0,1, got {value!r}") from None
+    if not indices or min(indices) < 0:
+        raise click.BadParameter(f"expected non-negative indices such as 0,1, got {value!r}")
+    return indices
+
+
+_DATA = click.Path(exists=True, file_okay=False, path_type=Path)
+
+
+@main.command("verify")
+@click.argument("data", type=_DATA)
+@click.option("--progress/--no-progress", default=True, show_default=True)
+@user_errors
+def verify_command(data, progress):
+    """Check every shard of DATA against its manifest and the dataset card.
+
+    Sizes and sha256, root attributes, every field's shape and dtype, value ranges
+    and cross-checks (masks vs part ids, depth vs NOCS through the cameras, NAOCS vs
+    joint labels). Exit status 0 when all holds; 1 with one line per problem
+    (SHARD: FIELD: what is wrong); 2 when DATA has no readable manifest.
+
+    \b
+    Examples:
+      datagen verify data/
+    """
+    from datagen.verify import verify_dataset
+
+    report = verify_dataset(data, progress=progress)
+    for problem in report.problems:
+        click.echo(str(problem))
+    click.echo(report.summary())
+    if not report.ok:
+        click.get_current_context().exit(1)
+
+
+@main.command("info")
+@click.argument("data", type=_DATA)
+@click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
+@user_errors
+def info_command(data, as_json):
+    """Summarise DATA from its manifest: format, config hash, categories, splits, sizes.
+
+    \b
+    Examples:
+      datagen info data/
+      datagen info data/ --json
+    """
+    import json
+
+    from datagen.info import dataset_info, format_info
+
+    summary = dataset_info(data)
+    click.echo(json.dumps(summary, indent=2) if as_json else format_info(summary))
+
+
+@main.command("export")
+@click.argument("data", type=_DATA)
+@click.argument("out", type=click.Path(file_okay=False, path_type=Path))
+@click.option("--category", callback=_names_option, metavar="NAMES", help="Categories to export [default: all].")
+@click.option("--split", callback=_names_option, metavar="NAMES", help="Splits to export [default: all].")
+@click.option("--instances", callback=_names_option, metavar="NAMES",
+              help="Instance names such as train_00000,train_00003 [default: all].")
+@click.option("--poses", callback=_indices_option, metavar="INDICES", help="Pose indices such as 0,1 [default: all].")
+@click.option("--views", callback=_indices_option, metavar="INDICES", help="View indices such as 0,2 [default: all].")
+@click.option("--progress/--no-progress", default=True, show_default=True)
+@user_errors
+def export_command(data, out, category, split, instances, poses, views, progress):
+    """Write a subset of DATA to OUT as plain files: PNG images, OpenEXR float32 depth/NOCS/NAOCS,
+    JSON cameras and joint labels, OBJ part meshes.
+
+    \b
+    Examples:
+      datagen export data/ out/ --category laptop --split test --poses 0 --views 0,1
+      datagen export data/ out/ --instances train_00000
+    """
+    from datagen.export import ExportConfig, export_subset
+
+    result = export_subset(ExportConfig(data, out, category, split, instances, poses, views), progress=progress)
+    click.echo(f"wrote {result.files} files ({result.instances} instances, {result.views} views) under {out}")
+
+
+@main.command("preview")
+@click.argument("data", type=_DATA)
+@click.option("--out", type=click.Path(dir_okay=False, path_type=Path), default=Path("preview.png"),
+              show_default=True)
+@click.option("--category", metavar="NAME", help="Only this category [default: all].")
+@click.option("--split", metavar="NAME", help="Only this split [default: all].")
+@click.option("--count", type=click.IntRange(min=1), default=6, show_default=True, help="Rows (views).")
+@user_errors
+def preview_command(data, out, category, split, count):
+    """Contact sheet of DATA: per view RGB, NOCS, NAOCS, part ids, depth and the joints as arrows.
+
+    \b
+    Examples:
+      datagen preview data/ --out preview.png --category laptop --count 8
+    """
+    from datagen.preview import PreviewConfig, render_preview
+
+    path = render_preview(PreviewConfig(data, out, category, split, count))
+    click.echo(f"wrote {path}")
+
+
 if __name__ == "__main__":
     main()

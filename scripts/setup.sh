@@ -22,4 +22,7 @@ PYTHON="${PYTHON:-python3}"
 .venv/bin/python -m pip install -q --upgrade pip
 .venv/bin/python -m pip install -q "torch==2.13.0"
 .venv/bin/python -m pip install -q -e ".[dev]"
+# Optional SAPIEN renderer (CPU Vulkan via a private copy of Mesa 25 lavapipe); the
+# pyrender default does not need it, so a failure here only disables --renderer sapien.
+bash scripts/setup_lavapipe.sh >/dev/null || echo "setup: SAPIEN renderer not available (scripts/setup_lavapipe.sh failed)" >&2
 echo "setup: environment ready in .venv"

@@ -136,3 +136,42 @@ def _orient_z(solid: Manifold, axis: str) -> Manifold:
     if axis == "y":
         return solid.rotate((90.0, 0.0, 0.0))
     return solid
+
+
+def rounded_slab(width: float, height: float, depth: float, corner: float = 0.0, edge: float = 0.0,
+                 center: Sequence[float] = (0, 0, 0), axis: str = "z") -> Manifold:
+    """A ``width`` x ``height`` x ``depth`` box with two rounding radii (laptop bodies, doors).
+
+    Like :func:`rounded_rect_prism` (``corner`` rounds the edges parallel to ``axis``), and
+    ``edge`` also rounds the rims of the two faces normal to ``axis``; ``edge`` is clamped to
+    ``corner`` and to half of ``depth``. With ``axis="y"`` width runs along x and height along z.
+    """
+    corner = float(min(corner, 0.49 * min(width, height)))
+    edge = float(min(edge, corner, 0.49 * depth))
+    if edge <= 1e-6:
+        return rounded_rect_prism(width, height, depth, corner, center, axis)
+    # Convex hull of the rounded rectangle swept along the quarter circle of the edge profile.
+    core = (width - 2 * corner, height - 2 * corner)
+    points = []
+    for angle in np.linspace(0.0, np.pi / 2, 4):
+        reach = corner - edge + edge * np.cos(angle)
+        section = CrossSection.square(core, center=True)
+        if reach > 1e-6:
+            section = section.offset(reach, JoinType.Round, circular_segments=CIRCLE_SEGMENTS)
+        outline = np.concatenate([np.asarray(p, dtype=np.float64) for p in section.to_polygons()])
+        for z in (-1.0, 1.0):
+            level = z * (depth / 2 - edge + edge * np.sin(angle))
+            points.append(np.column_stack([outline, np.full(len(outline), level)]))
+    solid = Manifold.hull_points(np.concatenate(points))
+    return _orient_z(solid, axis).translate(tuple(float(c) for c in center))
+
+
+def resting_offset(*solids: Manifold) -> np.ndarray:
+    """(3,) translation that centres ``solids`` together in x and z and puts their lowest point on y = 0."""
+    low = np.full(3, np.inf)
+    high = np.full(3, -np.inf)
+    for solid in solids:
+        bounds = np.asarray(solid.bounding_box(), dtype=np.float64)
+        low, high = np.minimum(low, bounds[:3]), np.maximum(high, bounds[3:])
+    # + 0.0 turns -0.0 into 0.0 so that written numbers never show a sign flip.
+    return np.array([-(low[0] + high[0]) / 2, -low[1], -(low[2] + high[2]) / 2]) + 0.0

@@ -63,7 +63,8 @@ def test_unwritable_output_is_a_clean_error(box_lid_manifests, tmp_path):
 def test_kill_9_then_rerun_gives_the_uninterrupted_dataset(box_lid_manifests, tmp_path):
     killed = tmp_path / "killed"
     # 3 train instances fill shard 0; 4 test instances keep shard 1 busy when we kill
-    command = [sys.executable, "-m", "datagen.cli", "render", *TINY, "--test-instances", "4", "--out", str(killed)]
+    command = [sys.executable, "-m", "datagen.cli", "render", *TINY, "--test-instances", "4", "--workers", "1",
+               "--out", str(killed)]
     process = subprocess.Popen(command, env=os.environ.copy(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     deadline = time.time() + 60
     while time.time() < deadline and not list(killed.rglob("shard-*.h5")):
