@@ -8,6 +8,12 @@ along +z in metres, limits ``[0, slide_fraction * drawer box depth]``.
 Parts (manifest order): ``body`` (carcass with its top, plinth/feet/legs),
 ``top_drawer``, ``bottom_drawer``. Each drawer is an open-top box with a real
 cavity, a front panel (overlay or inset) and a handle (bar, knob or recessed grip).
+
+Why nothing collides (checked by the tests): a drawer only slides along +z; its
+tray lies inside its opening with clearance on every side and its front and
+handle lie in front of the carcass, within the front's x-y footprint, and the
+fronts are ``front_gap`` apart. So no sliding drawer meets the body or the other
+drawer, open or closed.
 """
 
 from __future__ import annotations

@@ -83,7 +83,8 @@ FEET = ("none", "pads", "runners")
 class StorageBoxParams:
     """Every sampled parameter of one box; lengths in metres, angles in radians.
 
-    Ranges are those :func:`sample_params` draws from.
+    Ranges are those :func:`sample_params` draws from. Style-specific fields are sampled for
+    every instance and only used by their style.
     """
 
     width: float  # box top x extent, [0.20, 0.70]

@@ -88,7 +88,8 @@ SIDES = ("left", "right")
 class WashingMachineParams:
     """Every sampled parameter of one machine; lengths in metres, angles in radians.
 
-    Ranges are those :func:`sample_params` draws from ("<=" bounds keep parts apart).
+    Ranges are those :func:`sample_params` draws from ("<=" bounds keep parts apart). Style-specific fields are sampled for
+    every instance and only used by their style.
     """
 
     width: float  # body x extent, [0.56, 0.64]
