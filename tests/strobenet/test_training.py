@@ -1,0 +1,101 @@
+import csv
+
+import pytest
+import torch
+from torch import nn
+
+from strobenet.training import (
+    NonFiniteLossError,
+    StepBatchSampler,
+    TrainConfig,
+    load_checkpoint,
+    train,
+)
+
+
+class Line(nn.Module):
+    """Fits y = 3x - 1."""
+
+    def __init__(self):
+        super().__init__()
+        self.fc = nn.Linear(1, 1)
+
+    def forward(self, batch):
+        loss = ((self.fc(batch["x"]) - batch["y"]) ** 2).mean()
+        return {"loss": loss, "mse": loss.detach()}
+
+
+class Points(torch.utils.data.Dataset):
+    def __len__(self):
+        return 64
+
+    def __getitem__(self, i):
+        x = torch.tensor([i / 32.0 - 1.0])
+        return {"x": x, "y": 3 * x - 1}
+
+
+def test_loss_falls_and_outputs_are_written(tmp_path):
+    config = TrainConfig(steps=150, batch_size=8, lr=0.05, log_every=10, checkpoint_every=50)
+    result = train(Line(), Points(), config, tmp_path, progress=False, run_config={"model": "line"})
+    rows = list(csv.DictReader(open(tmp_path / "losses.csv")))
+    assert float(rows[-1]["loss"]) < 0.01 * float(rows[0]["loss"])
+    assert (tmp_path / "losses.png").stat().st_size > 1000
+    state = load_checkpoint(tmp_path / "checkpoint.pt")
+    assert state["step"] == 150 and state["config"]["model"] == "line"
+    assert result.steps == 150
+
+
+def test_resume_continues_exactly(tmp_path):
+    config = TrainConfig(steps=40, batch_size=4, lr=0.05, checkpoint_every=20)
+    torch.manual_seed(0)
+    straight = Line()
+    train(straight, Points(), config, tmp_path / "a", progress=False)
+
+    torch.manual_seed(0)
+    first = Line()
+    half = TrainConfig(steps=20, batch_size=4, lr=0.05, checkpoint_every=20)
+    train(first, Points(), half, tmp_path / "b", progress=False)
+    state = load_checkpoint(tmp_path / "b" / "checkpoint.pt")
+    state["config"]["train"]["steps"] = 40  # as if the 40-step run had been killed at step 20
+    torch.save(state, tmp_path / "b" / "checkpoint.pt")
+    resumed = Line()
+    train(resumed, Points(), config, tmp_path / "b", progress=False, resume=True)
+    for a, b in zip(straight.parameters(), resumed.parameters(), strict=True):
+        assert torch.allclose(a, b, atol=1e-6)
+
+
+def test_existing_checkpoint_needs_resume_and_same_config(tmp_path):
+    config = TrainConfig(steps=5, batch_size=4, lr=0.05)
+    train(Line(), Points(), config, tmp_path, progress=False)
+    with pytest.raises(ValueError, match="--resume"):
+        train(Line(), Points(), config, tmp_path, progress=False)
+    with pytest.raises(ValueError, match="another config"):
+        train(Line(), Points(), TrainConfig(steps=6, batch_size=4, lr=0.5), tmp_path, progress=False, resume=True)
+
+
+def test_nan_loss_stops_with_a_clear_message(tmp_path):
+    class Bad(Line):
+        def forward(self, batch):
+            return {"loss": self.fc(batch["x"]).mean() * float("nan")}
+
+    with pytest.raises(NonFiniteLossError, match="step 0: non-finite loss"):
+        train(Bad(), Points(), TrainConfig(steps=3, batch_size=2), tmp_path, progress=False)
+
+
+def test_corrupt_checkpoint_is_a_clear_error(tmp_path):
+    path = tmp_path / "checkpoint.pt"
+    path.write_bytes(b"not a checkpoint")
+    with pytest.raises(ValueError, match="corrupted"):
+        load_checkpoint(path)
+
+
+def test_step_sampler_is_a_function_of_step_and_rank():
+    from strobenet.training import DistInfo
+
+    full = list(StepBatchSampler(100, 4, 10, seed=3))
+    tail = list(StepBatchSampler(100, 4, 10, start=6, seed=3))
+    assert full[6:] == tail
+    r0 = list(StepBatchSampler(100, 4, 10, seed=3, dist_info=DistInfo(0, 2)))
+    r1 = list(StepBatchSampler(100, 4, 10, seed=3, dist_info=DistInfo(1, 2)))
+    for a, b in zip(r0, r1, strict=True):
+        assert not set(a) & set(b)
