@@ -13,6 +13,7 @@ import numpy as np
 
 from datagen.articulated import ArticulatedObject
 from datagen.categories import Category
+from datagen.collisions import CollisionProbe
 from datagen.config import SceneConfig
 from datagen.frames import NocsFrame
 from datagen.kinematics import rotation_matrix
@@ -63,10 +64,19 @@ def canonical_placement(frame: NocsFrame) -> np.ndarray:
     return m
 
 
+#: Joint draws tried per pose before accepting one whose parts interpenetrate.
+MAX_JOINT_TRIES = 50
+
+
 def sample_pose(rng: np.random.Generator, category: Category, obj: ArticulatedObject, frame: NocsFrame,
-                scene: SceneConfig) -> PoseSample:
+                scene: SceneConfig, probe: CollisionProbe | None = None) -> PoseSample:
+    """Joint values uniform in the category's ranges (redrawn while ``probe`` finds parts
+    passing through each other), an object placement, and part materials."""
     low, high, _ = joint_ranges(category, obj)
-    values = low + rng.random(len(low)) * (high - low)
+    for _ in range(MAX_JOINT_TRIES):
+        values = low + rng.random(len(low)) * (high - low)
+        if probe is None or not probe.collides(values):
+            break
     yaw = float(rng.uniform(-np.pi, np.pi))
     tilt_axis = rng.normal(size=3)
     tilt_axis[1] = 0.0

@@ -1,5 +1,6 @@
 """``datagen render`` from the command line: resume after kill -9, bad input."""
 
+import json
 import os
 import signal
 import subprocess
@@ -84,3 +85,38 @@ def test_kill_9_then_rerun_gives_the_uninterrupted_dataset(box_lid_manifests, tm
     for key in a:
         np.testing.assert_array_equal(a[key], b[key], err_msg=key)
     assert not list(killed.rglob("*.partial-*"))
+
+
+def _source_folder(root):
+    """Two good box_lid assets and one with malformed XML, as a --source folder."""
+    from datagen.procedural import build_instance, write_asset
+
+    for index in range(2):
+        write_asset(build_instance("box_lid", index), root / f"good_{index}")
+    broken = root / "broken_asset"
+    write_asset(build_instance("box_lid", 5), broken)
+    urdf = next(broken.glob("*.urdf"))
+    urdf.write_text(urdf.read_text().replace("</robot>", ""))
+    return root
+
+
+def test_broken_source_asset_stops_by_default_and_writes_nothing(box_lid_manifests, tmp_path):
+    source = _source_folder(tmp_path / "src")
+    out = tmp_path / "d"
+    result = _render([*TINY[:2], "--poses", "1", "--views", "1", "--instances", "1", "--test-instances", "1",
+                      "--resolution", "32x24", "--no-progress", "--source", str(source), "--out", str(out)])
+    assert result.exit_code == 2
+    assert "broken_asset" in result.output and "Traceback" not in result.output
+    assert not out.exists()
+
+
+def test_broken_source_asset_can_be_skipped_and_is_reported(box_lid_manifests, tmp_path):
+    source = _source_folder(tmp_path / "src")
+    out = tmp_path / "d"
+    result = _render([*TINY[:2], "--poses", "1", "--views", "1", "--instances", "1", "--test-instances", "1",
+                      "--resolution", "32x24", "--no-progress", "--source", str(source), "--out", str(out),
+                      "--on-broken", "skip"])
+    assert result.exit_code == 0, result.output
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert len(manifest["broken_assets"]) == 1 and manifest["broken_assets"][0].startswith("broken_asset:")
+    assert manifest["totals"]["views"] == 2
