@@ -252,6 +252,11 @@ def train(model: nn.Module, dataset, config: TrainConfig, out: str | Path, *, re
             log_file.close()
     if dist_info.is_main and log_path.exists():
         plot_losses(log_path, out / "losses.png")
+    if dist_info.world_size > 1:
+        import torch.distributed as dist
+
+        dist.barrier()  # nobody leaves before rank 0 has written its last checkpoint
+        dist.destroy_process_group()
     return TrainResult(step, time.perf_counter() - began, last, ckpt_path if dist_info.is_main else None)
 
 
