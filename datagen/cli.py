@@ -97,6 +97,17 @@ def _parse_shard(ctx, param, value):
     return index, count
 
 
+def _check_backend_installed(ctx, param, value):
+    if value == "ray":
+        from datagen.render.backends import import_ray
+
+        try:
+            import_ray()
+        except ImportError as error:
+            raise click.BadParameter(str(error), param_hint="--backend") from error
+    return value
+
+
 @main.command()
 @click.option("--category", "category", metavar="NAMES", help="Category, comma-separated categories, or 'all'.")
 @click.option("--recipe", metavar="NAME|FILE", help="A dataset recipe from manifests/datasets/ (e.g. paper, demo).")
@@ -114,13 +125,20 @@ def _parse_shard(ctx, param, value):
               help="What to do with a broken --source asset.")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("data"), show_default=True)
 @click.option("--workers", type=click.IntRange(min=1), default=lambda: os.cpu_count() or 1,
-              show_default="number of CPUs", help="Local worker processes (outputs do not depend on it).")
+              show_default="number of CPUs",
+              help="Local worker processes, or CPUs of the local Ray instance; unused with --address "
+                   "(outputs do not depend on it).")
+@click.option("--backend", type=click.Choice(["local", "ray"]), default="local", show_default=True,
+              callback=_check_backend_installed,
+              help="Where shards run: local processes, or one Ray task per shard (pip install .[distributed]).")
+@click.option("--address", metavar="auto|ray://HOST:PORT",
+              help="Ray cluster to use with --backend ray (--out must be shared storage) [default: start a local one].")
 @click.option("--shard", callback=_parse_shard, metavar="i/N", help="Render only every N-th shard from i (array jobs).")
 @click.option("--overwrite", is_flag=True, help="Replace a dataset with another config in --out.")
 @click.option("--progress/--no-progress", default=True, show_default=True)
 @user_errors
 def render(category, recipe, poses, views, train_instances, test_instances, resolution, seed, renderer, source,
-           mapping, on_broken, out, workers, shard, overwrite, progress):
+           mapping, on_broken, out, workers, backend, address, shard, overwrite, progress):
     """Render multi-view RGB, depth, masks, NOCS/NAOCS, parts, joints and occupancy into sharded HDF5.
 
     Killed at any point, the same command resumes: complete shards are kept, the
@@ -133,6 +151,7 @@ def render(category, recipe, poses, views, train_instances, test_instances, reso
       datagen render --recipe demo --out data/demo --workers 2
       datagen render --category laptop --source ~/partnet/laptop --mapping laptop_map.json
       datagen render --category all --shard 3/16      # one job of a 16-task array
+      datagen render --recipe paper --backend ray --address auto   # on a Ray cluster
     """
     from datagen.categories import category_names
     from datagen.config import RenderConfig, load_recipe
@@ -154,7 +173,7 @@ def render(category, recipe, poses, views, train_instances, test_instances, reso
         fields["width"], fields["height"] = resolution
     config = RenderConfig.from_dict(fields)
     result = run(config, out, workers=workers, shard=shard, overwrite=overwrite, progress=progress,
-                 on_broken=on_broken)
+                 on_broken=on_broken, backend=backend, address=address)
     if result.manifest is None:
         click.echo(f"rendered {len(result.rendered)} shard(s) in {result.seconds:.1f} s; "
                    "other shards are still missing, so no manifest yet")

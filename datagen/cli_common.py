@@ -16,15 +16,22 @@ class InputError(click.ClickException):
         return self.message
 
 
+def _first_line(error: BaseException) -> str:
+    return str(error).splitlines()[0] if str(error) else type(error).__name__
+
+
 def user_errors(fn):
-    """Turn ``ValueError`` (our manifest/asset/config errors) into a one-line exit-2 error."""
+    """Bad input (``ValueError``: our manifest/asset/config errors, missing or forbidden
+    files) -> one line, exit 2; other I/O failures (a full disk) -> one line, exit 1."""
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
         try:
             return fn(*args, **kwargs)
         except (ValueError, FileNotFoundError, PermissionError) as error:
-            raise InputError(str(error).splitlines()[0] if str(error) else type(error).__name__) from error
+            raise InputError(_first_line(error)) from error
+        except OSError as error:
+            raise click.ClickException(_first_line(error)) from error
 
     return wrapper
 

@@ -21,7 +21,7 @@ PYTHON="${PYTHON:-python3}"
 [ -x .venv/bin/python ] || "$PYTHON" -m venv .venv
 .venv/bin/python -m pip install -q --upgrade pip
 .venv/bin/python -m pip install -q "torch==2.13.0"
-.venv/bin/python -m pip install -q -e ".[dev]"
+.venv/bin/python -m pip install -q -e ".[dev,distributed]"
 # Optional SAPIEN renderer (CPU Vulkan via a private copy of Mesa 25 lavapipe); the
 # pyrender default does not need it, so a failure here only disables --renderer sapien.
 bash scripts/setup_lavapipe.sh >/dev/null || echo "setup: SAPIEN renderer not available (scripts/setup_lavapipe.sh failed)" >&2

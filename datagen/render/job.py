@@ -29,10 +29,12 @@ import numpy as np
 from datagen import __version__
 from datagen.articulated import ArticulatedObject
 from datagen.categories import Category, get_category
+from datagen.collisions import CollisionProbe
 from datagen.config import FORMAT_VERSION, RenderConfig
 from datagen.frames import joint_labels, nocs_frame, part_motions
 from datagen.nocs import nocs_maps
 from datagen.occupancy import occupancy_samples
+from datagen.render.backends import check_backend, render_on_ray
 from datagen.render.scene import apply_gamma, joint_ranges, sample_pose, sample_view
 from datagen.seeding import derive_seed, rng_for
 
@@ -42,6 +44,8 @@ TEST_INDEX_OFFSET = 500_000
 #: Instances used to bound a category's posed volume, and joint values per joint tried.
 VOLUME_INSTANCES, VOLUME_STEPS = 16, 5
 RUN_RECORD = ".datagen/run.json"
+#: Free space below which a failed write is reported as a full disk.
+DISK_FULL_BYTES = 16 << 20
 
 
 # ---------------------------------------------------------------------------- plan
@@ -286,8 +290,9 @@ def render_instance(h5: h5py.File, ref: InstanceRef, config: RenderConfig, volum
     ):
         _create(g, f"views/{key}", shape, dtype, config)
 
+    probe = CollisionProbe(obj, canonical, rng_for(*seed_keys, "probes"))
     for t in range(T):
-        pose = sample_pose(rng_for(*seed_keys, "pose", t), category, obj, frame, config.scene)
+        pose = sample_pose(rng_for(*seed_keys, "pose", t), category, obj, frame, config.scene, probe)
         labels = joint_labels(obj, pose.values, canonical, frame)
         naocs_from_nocs = np.concatenate([np.eye(4)[None], np.linalg.inv(part_motions(labels, P))])
         t0 = time.perf_counter()
@@ -384,7 +389,9 @@ def write_shard(shard: ShardPlan, config: RenderConfig, out: Path, volume, on_vi
         os.replace(partial, final)
     except OSError as error:
         partial.unlink(missing_ok=True)
-        raise OSError(f"writing shard {final}: {error.strerror or error}") from error
+        free = shutil.disk_usage(final.parent).free
+        reason = f"the disk is full ({free} bytes free)" if free < DISK_FULL_BYTES else (error.strerror or error)
+        raise OSError(f"writing shard {final}: {reason}") from error
     finally:
         partial.unlink(missing_ok=True)
     return timings
@@ -492,11 +499,15 @@ class RunResult:
 
 
 def run(config: RenderConfig, out: str | Path, workers: int = 1, shard: tuple[int, int] | None = None,
-        overwrite: bool = False, progress: bool = True, on_broken: str = "stop") -> RunResult:
+        overwrite: bool = False, progress: bool = True, on_broken: str = "stop", backend: str = "local",
+        address: str | None = None) -> RunResult:
     """Render the dataset of ``config`` into ``out`` (resuming what is complete).
 
     ``shard=(i, n)`` renders only shards ``k`` with ``k % n == i`` (cluster array jobs);
     the manifest is written by whichever call finds every shard complete.
+    ``backend``: ``local`` (``workers`` processes) or ``ray`` (one Ray task per shard on
+    the cluster at ``address``, or on a local Ray instance of ``workers`` CPUs); see
+    :mod:`datagen.render.backends`. Outputs do not depend on it.
     """
     from tqdm import tqdm
 
@@ -506,6 +517,7 @@ def run(config: RenderConfig, out: str | Path, workers: int = 1, shard: tuple[in
         raise ValueError(f"workers must be >= 1, got {workers}")
     if shard is not None and not 0 <= shard[0] < shard[1]:
         raise ValueError(f"--shard must be i/N with 0 <= i < N, got {shard[0]}/{shard[1]}")
+    check_backend(backend, address)
     plan = plan_dataset(config, on_broken, log=lambda s: print(s, file=sys.stderr))
     prepare_output(out, config, overwrite)
     mine = [s for k, s in enumerate(plan.shards) if shard is None or k % shard[1] == shard[0]]
@@ -519,7 +531,11 @@ def run(config: RenderConfig, out: str | Path, workers: int = 1, shard: tuple[in
             timings[key] = timings.get(key, 0.0) + value
 
     with tqdm(total=total_views, unit="view", desc="render", disable=not progress, smoothing=0.05) as bar:
-        if workers == 1 or len(todo) <= 1:
+        if backend == "ray":
+            for t in render_on_ray(todo, config, out, plan.volumes, workers, address,
+                                   on_views=bar.update if progress else None):
+                add(t)
+        elif workers == 1 or len(todo) <= 1:
             for s in todo:
                 add(write_shard(s, config, out, plan.volumes[s.category], on_views=bar.update))
         else:

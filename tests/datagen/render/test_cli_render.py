@@ -7,6 +7,7 @@ import subprocess
 import sys
 import time
 
+import h5py
 import numpy as np
 import pytest
 from click.testing import CliRunner
@@ -120,3 +121,29 @@ def test_broken_source_asset_can_be_skipped_and_is_reported(box_lid_manifests, t
     manifest = json.loads((out / "manifest.json").read_text())
     assert len(manifest["broken_assets"]) == 1 and manifest["broken_assets"][0].startswith("broken_asset:")
     assert manifest["totals"]["views"] == 2
+
+
+@pytest.fixture
+def tiny_disk(tmp_path):
+    """A 3 MB tmpfs (needs root, as on CI and developer machines here)."""
+    mount = tmp_path / "disk"
+    mount.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=3m", "tmpfs", str(mount)], capture_output=True).returncode:
+        pytest.skip("cannot mount a tmpfs here (needs root)")
+    yield mount
+    subprocess.run(["umount", str(mount)], check=False)
+
+
+def test_full_disk_is_a_clean_error_and_no_shard_is_claimed(box_lid_manifests, tiny_disk):
+    out = tiny_disk / "d"
+    result = _render(["--category", "box_lid", "--poses", "4", "--views", "4", "--instances", "2",
+                      "--test-instances", "1", "--resolution", "160x120", "--no-progress", "--workers", "1",
+                      "--out", str(out)])
+    assert result.exit_code == 1, result.output
+    assert "writing shard" in result.output and "the disk is full" in result.output
+    assert "Traceback" not in result.output
+    assert not (out / "manifest.json").exists()
+    assert not list(out.rglob("*.partial-*"))
+    for shard in out.rglob("shard-*.h5"):  # any shard that made it must be complete
+        with h5py.File(shard, "r") as f:
+            assert f.attrs["complete"]
