@@ -19,11 +19,48 @@ if not hasattr(np, "infty"):  # pyrender 0.1.45 uses the alias removed in numpy 
 
 import pyrender  # noqa: E402
 import trimesh  # noqa: E402
+from OpenGL import GL  # noqa: E402
 
 from datagen.render.base import CV_TO_GL, Appearance, Camera, RenderedView  # noqa: E402
 
 #: Near/far clipping planes in metres: objects are 0.1-2 m large, seen from 0.2-6 m.
 Z_NEAR, Z_FAR = 0.01, 50.0
+
+
+class _LeanReadback(pyrender.Renderer):
+    """pyrender 0.1.45's renderer (pinned) reading back only what each pass needs.
+
+    Stock ``_read_main_framebuffer`` reads and linearises depth for every pass and
+    all three colour channels; that readback was over half of our render time
+    (measured: 0.38 of 0.71 s for 48 passes). Here the colour pass skips depth, and
+    the SEG pass reads one colour channel (the part id) plus depth.
+    """
+
+    mode = "full"  # "color": RGB only; "seg": part ids (red channel) + depth
+
+    def _read_main_framebuffer(self, scene, flags):
+        if self.mode == "full":
+            return super()._read_main_framebuffer(scene, flags)
+        width, height = self._main_fb_dims
+        GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, self._main_fb_ms)
+        GL.glBindFramebuffer(GL.GL_DRAW_FRAMEBUFFER, self._main_fb)
+        GL.glBlitFramebuffer(0, 0, width, height, 0, 0, width, height, GL.GL_COLOR_BUFFER_BIT, GL.GL_LINEAR)
+        if self.mode == "seg":
+            GL.glBlitFramebuffer(0, 0, width, height, 0, 0, width, height, GL.GL_DEPTH_BUFFER_BIT, GL.GL_NEAREST)
+        GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, self._main_fb)
+        if self.mode == "color":
+            rgb = np.frombuffer(GL.glReadPixels(0, 0, width, height, GL.GL_RGB, GL.GL_UNSIGNED_BYTE), np.uint8)
+            return rgb.reshape(height, width, 3)[::-1], None
+        ids = np.frombuffer(GL.glReadPixels(0, 0, width, height, GL.GL_RED, GL.GL_UNSIGNED_BYTE), np.uint8)
+        window = np.frombuffer(GL.glReadPixels(0, 0, width, height, GL.GL_DEPTH_COMPONENT, GL.GL_FLOAT), np.float32)
+        window = window.reshape(height, width)[::-1]
+        camera = scene.main_camera_node.camera
+        near, far = camera.znear, camera.zfar
+        background = window == 1.0
+        ndc = 2.0 * window - 1.0
+        depth = (2.0 * near * far) / (far + near - ndc * (far - near))
+        depth[background] = 0.0
+        return ids.reshape(height, width)[::-1], depth.astype(np.float32)
 
 
 class PyrenderRenderer:
@@ -34,6 +71,7 @@ class PyrenderRenderer:
     def __init__(self, width: int, height: int):
         self.width, self.height = int(width), int(height)
         self._renderer = pyrender.OffscreenRenderer(self.width, self.height)
+        self._renderer._renderer.__class__ = _LeanReadback  # same object, leaner readback
         self._scene: pyrender.Scene | None = None
         self._part_nodes: list[pyrender.Node] = []
         self._materials: list[pyrender.MetallicRoughnessMaterial] = []
@@ -79,16 +117,20 @@ class PyrenderRenderer:
         scene.ambient_light = np.asarray(appearance.ambient)
         scene.bg_color = np.array([*appearance.background, 1.0])
 
+        gl = self._renderer._renderer
         t0 = time.perf_counter()
+        gl.mode = "color"
         color, _ = self._renderer.render(scene)
         t1 = time.perf_counter()
         seg_map = {node: (i + 1, i + 1, i + 1) for i, node in enumerate(self._part_nodes)}
-        seg, depth = self._renderer.render(scene, flags=pyrender.RenderFlags.SEG, seg_node_map=seg_map)
+        gl.mode = "seg"
+        ids, depth = self._renderer.render(scene, flags=pyrender.RenderFlags.SEG, seg_node_map=seg_map)
+        gl.mode = "full"
         t2 = time.perf_counter()
         return RenderedView(
-            rgb=np.ascontiguousarray(color[..., :3]),
-            depth=depth.astype(np.float32),
-            part_ids=np.ascontiguousarray(seg[..., 0]).astype(np.uint8),
+            rgb=np.ascontiguousarray(color),
+            depth=np.ascontiguousarray(depth),
+            part_ids=np.ascontiguousarray(ids),
             timings={"color": t1 - t0, "seg": t2 - t1},
         )
 
