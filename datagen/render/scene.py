@@ -26,12 +26,14 @@ class PoseSample:
     """One articulation state in the world.
 
     values: (J,) native joint values; object_pose: (4, 4) object frame -> world;
-    yaw: radians about world +y; colours/metallic/roughness per part.
+    yaw: radians about world +y; center: (3,) world bounding-box centre of the posed
+    object; colours/metallic/roughness per part.
     """
 
     values: np.ndarray
     object_pose: np.ndarray
     yaw: float
+    center: np.ndarray
     part_colors: tuple[tuple[float, float, float], ...]
     metallic: tuple[float, ...]
     roughness: tuple[float, ...]
@@ -88,15 +90,15 @@ def sample_pose(rng: np.random.Generator, category: Category, obj: ArticulatedOb
     colors = tuple(_random_color(rng) for _ in obj.parts)
     metallic = tuple(float(x) for x in rng.uniform(0.0, 0.6, len(obj.parts)))
     roughness = tuple(float(x) for x in rng.uniform(0.25, 0.9, len(obj.parts)))
-    return PoseSample(values, placement @ canonical_placement(frame), yaw, colors, metallic, roughness)
+    object_pose = placement @ canonical_placement(frame)
+    world = obj.posed_mesh(values).vertices @ object_pose[:3, :3].T + object_pose[:3, 3]
+    center = (world.min(0) + world.max(0)) / 2
+    return PoseSample(values, object_pose, yaw, center, colors, metallic, roughness)
 
 
 def sample_view(rng: np.random.Generator, category: Category, obj: ArticulatedObject, frame: NocsFrame,
                 pose: PoseSample, width: int, height: int, scene: SceneConfig) -> ViewSample:
-    posed = obj.posed_mesh(pose.values).vertices
-    world = posed @ pose.object_pose[:3, :3].T + pose.object_pose[:3, 3]
-    center = (world.min(0) + world.max(0)) / 2
-    target = center + rng.normal(size=3) * scene.look_jitter * frame.diagonal
+    target = pose.center + rng.normal(size=3) * scene.look_jitter * frame.diagonal
     azimuth = pose.yaw + np.radians(rng.uniform(*category.camera_azimuth_deg))
     elevation = np.radians(rng.uniform(*category.camera_elevation_deg))
     distance = rng.uniform(*category.camera_distance) * frame.diagonal
