@@ -540,19 +540,21 @@ def run(config: RenderConfig, out: str | Path, workers: int = 1, shard: tuple[in
                 add(write_shard(s, config, out, plan.volumes[s.category], on_views=bar.update))
         else:
             ctx = get_context("spawn")
-            queue = ctx.Manager().Queue()
-            with ProcessPoolExecutor(min(workers, len(todo)), mp_context=ctx, initializer=_init_worker,
-                                     initargs=(queue,)) as pool:
-                futures = {pool.submit(_worker, s, config, str(out), plan.volumes[s.category]) for s in todo}
-                pending = futures
-                while pending:
-                    done, pending = wait(pending, timeout=0.2)
+            # the manager (a server process for the progress queue) must be shut down, or it outlives us
+            with ctx.Manager() as manager:
+                queue = manager.Queue()
+                with ProcessPoolExecutor(min(workers, len(todo)), mp_context=ctx, initializer=_init_worker,
+                                         initargs=(queue,)) as pool:
+                    futures = {pool.submit(_worker, s, config, str(out), plan.volumes[s.category]) for s in todo}
+                    pending = futures
+                    while pending:
+                        done, pending = wait(pending, timeout=0.2)
+                        while not queue.empty():
+                            bar.update(queue.get())
+                        for future in done:
+                            add(future.result())
                     while not queue.empty():
                         bar.update(queue.get())
-                    for future in done:
-                        add(future.result())
-                while not queue.empty():
-                    bar.update(queue.get())
     complete = all(shard_complete(out / s.relpath, config.hash) for s in plan.shards)
     manifest = write_manifest(out, plan) if complete else None
     return RunResult(manifest, [s.relpath for s in todo], skipped, timings, time.perf_counter() - start)
