@@ -150,8 +150,38 @@ class PyrenderRenderer:
             node = self._scene.add(pyrender.DirectionalLight(color=light.color, intensity=light.intensity), pose=pose)
             self._light_nodes.append(node)
 
+    def __del__(self) -> None:
+        try:
+            self.close()
+        except Exception:  # interpreter shutdown: GL may already be gone
+            pass
+
     def close(self) -> None:
-        self._renderer.delete()
+        """Free this renderer's GL resources and context.
+
+        pyrender's own ``delete()`` also calls ``eglTerminate`` on the process-wide EGL
+        display, which kills every other live renderer in the process (a contact sheet
+        closing its renderer broke the dataset renderer cached beside it). Here only
+        this renderer's context is destroyed.
+        """
+        offscreen = getattr(self, "_renderer", None)
+        platform = getattr(offscreen, "_platform", None)
+        if platform is None:
+            return
+        if getattr(platform, "_egl_display", None) is None:
+            offscreen.delete()
+            return
+        from OpenGL import EGL
+
+        platform.make_current()
+        offscreen._renderer.delete()
+        EGL.eglMakeCurrent(platform._egl_display, EGL.EGL_NO_SURFACE, EGL.EGL_NO_SURFACE, EGL.EGL_NO_CONTEXT)
+        if platform._egl_context is not None:
+            EGL.eglDestroyContext(platform._egl_display, platform._egl_context)
+            platform._egl_context = None
+        platform._egl_display = None  # so the platform's __del__ does not eglTerminate it either
+        offscreen._renderer = None
+        offscreen._platform = None
 
 
 def _look_along(direction: np.ndarray) -> np.ndarray:

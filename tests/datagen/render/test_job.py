@@ -179,3 +179,22 @@ def test_shard_jobs_split_the_work_and_the_last_writes_the_manifest(box_lid_mani
     assert not (out / "manifest.json").exists()
     second = run(tiny_config(), out, shard=(1, 2), progress=False)
     assert second.manifest is not None and len(second.rendered) == 1
+
+
+def test_closing_one_renderer_leaves_the_others_working():
+    import trimesh
+
+    from datagen.render.base import Appearance, Light
+    from datagen.render.cameras import orbit_camera
+    from datagen.render.pyrender_backend import PyrenderRenderer
+
+    camera = orbit_camera(32, 24, np.radians(45), np.zeros(3), 1.5, 0.3, 0.3)
+    look = Appearance(((0.8, 0.2, 0.2),), (0.0,), (0.5,), (Light(np.array([0.0, -1.0, -1.0])),))
+    keep, other = PyrenderRenderer(32, 24), PyrenderRenderer(32, 24)
+    for r in (keep, other):
+        r.load([trimesh.creation.box((0.4, 0.2, 0.3))])
+    other.render(np.eye(4)[None], camera, look)
+    other.close()
+    view = keep.render(np.eye(4)[None], camera, look)
+    assert (view.part_ids > 0).sum() > 20
+    keep.close()
