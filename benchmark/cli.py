@@ -1,5 +1,7 @@
 """The ``benchmark``  command."""
 
+from pathlib import Path
+
 import click
 
 
@@ -7,11 +9,12 @@ import click
 def main():
     """Benchmark: train and evaluate methods, publish leaderboards.
 
-    Its commands land with their issues (see the README's roadmap).
-
     \b
     Examples:
-      benchmark --help
+      benchmark list
+      benchmark run --method mean-shape --data data/laptop --category laptop --eval-views 1
+      benchmark leaderboard
+      benchmark compare-paper
     """
 
 
@@ -63,6 +66,304 @@ def perf_datagen(category, instances, poses, views, workers, as_json):
                f"{figures['peak_rss_mb_worker']:.0f} MB largest worker")
     stages = ", ".join(f"{k} {v:.1f}s" for k, v in figures["stage_seconds"].items())
     click.echo(f"  worker time by stage: {stages}")
+
+
+
+# ------------------------------------------------------------------ benchmark run / list / leaderboard
+def _method_option(ctx, param, value):
+    from benchmark.methods import get_method
+
+    if value is None:
+        return None
+    try:
+        get_method(value)
+    except ValueError as error:
+        raise click.BadParameter(str(error), ctx=ctx, param=param) from None
+    return value
+
+
+def _setting_option(ctx, param, value):
+    from benchmark.ground_truth import SETTINGS
+
+    if value not in SETTINGS:
+        raise click.BadParameter(f"Unknown setting {value!r}. Valid values are: {', '.join(SETTINGS)}",
+                                 ctx=ctx, param=param)
+    return value
+
+
+def _profile_option(ctx, param, value):
+    from benchmark.profiles import profile_names
+
+    names = profile_names()
+    if value not in names:
+        raise click.BadParameter(f"Unknown profile {value!r}. Valid values are: {', '.join(names)}",
+                                 ctx=ctx, param=param)
+    return value
+
+
+def _counts_option(ctx, param, value):
+    if value is None:
+        return None
+    try:
+        counts = tuple(int(v) for v in value.split(",") if v.strip())
+    except ValueError:
+        counts = ()
+    if not counts or any(c < 1 for c in counts):
+        raise click.BadParameter(f"expected comma-separated view counts >= 1 such as 1,2,4, got {value!r}",
+                                 ctx=ctx, param=param)
+    return tuple(dict.fromkeys(counts))
+
+
+def _options_option(ctx, param, values):
+    import json
+
+    options = {}
+    for item in values:
+        key, sep, text = item.partition("=")
+        if not sep or not key.strip():
+            raise click.BadParameter(f"expected FIELD=VALUE, got {item!r}", ctx=ctx, param=param)
+        try:
+            options[key.strip()] = json.loads(text)
+        except json.JSONDecodeError:
+            options[key.strip()] = text
+    return options
+
+
+@main.command("run")
+@click.option("--method", required=True, callback=_method_option, help="A method of `benchmark list`.")
+@click.option("--category", default="all", show_default=True, metavar="NAMES",
+              help="Category, comma-separated categories, or 'all' (of the dataset).")
+@click.option("--setting", default="canonical", show_default=True, callback=_setting_option,
+              help="canonical: score the canonical articulation (Table 1); input: the first view's (Table 2).")
+@click.option("--views", type=click.IntRange(min=1), default=None,
+              help="Views the method trains on (required for methods that train on images).")
+@click.option("--eval-views", default=None, metavar="COUNTS", callback=_counts_option,
+              help="View counts to evaluate, e.g. 1,2,4,6  [default: --views, or 1]")
+@click.option("--profile", default="cpu", show_default=True, callback=_profile_option,
+              help="Benchmark profile (manifests/profiles/benchmark/); methods read theirs of that name.")
+@click.option("--data", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Dataset folder; without it the profile's dataset is rendered (and reused).")
+@click.option("--ablation", default=None, help="A paper ablation the method supports (see `benchmark list`).")
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
+@click.option("--set", "options", multiple=True, metavar="FIELD=VALUE", callback=_options_option,
+              help="Override a field of the method's config (repeatable).")
+@click.option("--reports", type=click.Path(file_okay=False, path_type=Path), default=Path("reports"),
+              show_default=True, help="Run reports (runs/), leaderboard.json, gallery/.")
+@click.option("--runs", type=click.Path(file_okay=False, path_type=Path), default=Path("runs/benchmark"),
+              show_default=True, help="Fits and checkpoints, reused by config.")
+@click.option("--data-cache", type=click.Path(file_okay=False, path_type=Path), default=Path("data/benchmark"),
+              show_default=True, help="Where datasets rendered without --data go.")
+@click.option("--verify/--no-verify", default=False, show_default=True,
+              help="Run the full `datagen verify` on the data first (shard checksums are always checked).")
+@click.option("--gallery/--no-gallery", default=False, show_default=True,
+              help="Write one prediction-vs-truth PNG per category to REPORTS/gallery/.")
+@click.option("--workers", type=click.IntRange(min=1), default=1, show_default=True,
+              help="Render processes when the dataset is rendered.")
+def run(method, category, setting, views, eval_views, profile, data, ablation, seed, options, reports, runs,
+        data_cache, verify, gallery, workers):
+    """Fit METHOD per category, evaluate it on the test split, write run reports, update the leaderboard.
+
+    One report per eval view count (REPORTS/runs/*.json, validated against
+    benchmark/schemas/run_report.schema.json); the leaderboard keeps the best run per
+    (method, ablation, setting, views, profile, dataset, categories). Finished fits are reused.
+
+    \b
+    Examples:
+      benchmark run --method mean-shape --data data/laptop --category laptop --eval-views 1
+      benchmark run --method strobenet --views 2 --eval-views 1,2,4,6 --profile cpu --category laptop
+    """
+    from benchmark.harness import RunConfig, run_benchmark
+    from benchmark.methods import MethodUnavailableError
+    from datagen.cli_common import user_errors
+
+    categories = None if category == "all" else tuple(c.strip() for c in category.split(",") if c.strip())
+    config = RunConfig(method=method, categories=categories, setting=setting, views=views, eval_views=eval_views,
+                       profile=profile, data=data, data_cache=data_cache, runs_dir=runs, reports_dir=reports,
+                       seed=seed, ablation=ablation, method_options=options, verify=verify, gallery=gallery,
+                       workers=workers)
+    try:
+        outcome = user_errors(run_benchmark)(config, log=lambda line: click.echo(line, err=True))
+    except MethodUnavailableError as error:
+        raise click.ClickException(str(error)) from error
+    for q, path, report in outcome.reports:
+        if report["status"] != "complete":
+            click.echo(f"{report['method']['name']} {q} view(s): {report['note']}  ({path})")
+            continue
+        click.echo(f"{report['method']['name']} {report['setting']} {q} view(s), profile {profile}: "
+                   f"train {report['wall_time_s']['train']:.1f} s{' (reused)' if report['train_reused'] else ''}, "
+                   f"eval {report['wall_time_s']['eval']:.1f} s")
+        for name, stats in report["categories"].items():
+            click.echo(f"  {name:<16} IoU {_pm(stats['iou'])} %  CD {_pm(stats['cd'])} (x1000)  "
+                       f"CD-L1 {_pm(stats['cd_l1'])} (x10)  n={stats['iou']['n']} ({stats['iou']['failures']} failed)")
+        means = report["means"]
+        click.echo(f"  {'mean':<16} IoU {_num(means['iou'])} %  CD {_num(means['cd'])}  CD-L1 {_num(means['cd_l1'])}")
+        click.echo(f"  report: {path}")
+    for outcome_name in outcome.outcomes:
+        click.echo(f"leaderboard {outcome.leaderboard}: {outcome_name}")
+
+
+def _num(value) -> str:
+    return "-" if value is None else f"{value:.2f}"
+
+
+def _pm(stat: dict) -> str:
+    return f"{_num(stat['mean'])} ± {_num(stat['std'])}"
+
+
+@main.command("list")
+def list_():
+    """List the methods (and whether they are usable here), settings, ablations and profiles.
+
+    \b
+    Examples:
+      benchmark list
+    """
+    from benchmark.adapters import PackageAdapter
+    from benchmark.ground_truth import SETTINGS
+    from benchmark.methods import get_method, method_names
+    from benchmark.profiles import load_profile, profile_names
+
+    click.echo("methods:")
+    for name in method_names():
+        cls = get_method(name)
+        status = "ready"
+        if issubclass(cls, PackageAdapter):
+            ok, why = cls.available()
+            entries = ", ".join(f"{m}.{a}" for m, a in cls.requires)
+            status = f"entry points found ({entries})" if ok else f"not available: {why}"
+        extra = f"; ablations: {', '.join(cls.ablations)}" if cls.ablations else ""
+        click.echo(f"  {name:<12} {status}")
+        click.echo(f"  {'':<12} {cls.description}; settings: {', '.join(cls.settings)}{extra}")
+    click.echo(f"settings: {', '.join(SETTINGS)}  (canonical = paper Table 1, input = Table 2)")
+    click.echo("profiles:")
+    for name in profile_names():
+        click.echo(f"  {name:<12} {load_profile(name).description}")
+
+
+@main.command("leaderboard")
+@click.option("--reports", type=click.Path(file_okay=False, path_type=Path), default=Path("reports"),
+              show_default=True, help="Folder holding leaderboard.json and runs/.")
+@click.option("--rebuild", is_flag=True, help="Rebuild leaderboard.json from every report in REPORTS/runs/ first.")
+@click.option("--html/--no-html", "write_page", default=True, show_default=True,
+              help="Write REPORTS/index.html with plots (REPORTS/plots/) and the gallery.")
+def leaderboard_command(reports, rebuild, write_page):
+    """Print the leaderboard as Markdown tables shaped like the paper's; write the HTML page.
+
+    \b
+    Examples:
+      benchmark leaderboard
+      benchmark leaderboard --rebuild --reports reports/
+    """
+    from benchmark.leaderboard import (
+        LEADERBOARD_NAME,
+        markdown,
+        read_leaderboard,
+        rebuild_leaderboard,
+        write_html,
+    )
+    from datagen.cli_common import user_errors
+
+    @user_errors
+    def body():
+        path = reports / LEADERBOARD_NAME
+        if rebuild:
+            board = rebuild_leaderboard(path, reports / "runs")
+        elif not path.exists():
+            raise ValueError(f"{path}: no leaderboard yet; run `benchmark run` first (or --rebuild from reports)")
+        else:
+            board = read_leaderboard(path)
+        click.echo(markdown(board))
+        if write_page:
+            click.echo(f"wrote {write_html(board, reports)}", err=True)
+
+    body()
+
+
+@main.command("compare-paper")
+@click.option("--reports", type=click.Path(file_okay=False, path_type=Path), default=Path("reports"),
+              show_default=True, help="Folder holding leaderboard.json.")
+def compare_paper_command(reports):
+    """Print our ratios beside the paper's (method vs baseline, views vs views, ablations).
+
+    \b
+    Examples:
+      benchmark compare-paper
+    """
+    from benchmark.leaderboard import LEADERBOARD_NAME, read_leaderboard
+    from benchmark.paper import compare_paper
+    from datagen.cli_common import user_errors
+
+    click.echo(user_errors(lambda: compare_paper(read_leaderboard(reports / LEADERBOARD_NAME)))())
+
+
+@main.command("report")
+@click.argument("path", type=click.Path(dir_okay=False, path_type=Path))
+def report_command(path):
+    """Validate a run report against its schema and print its numbers.
+
+    \b
+    Examples:
+      benchmark report reports/runs/20260101T000000Z-mean-shape-canonical-tx-e1-0123abcd.json
+    """
+    from benchmark.report import read_report
+    from datagen.cli_common import user_errors
+
+    report = user_errors(read_report)(path)
+    click.echo(f"{path}: valid ({report['status']}); {report['method']['name']} {report['setting']}, "
+               f"trained on {report['train_views'] or '-'} view(s), evaluated on {report['eval_views']}, "
+               f"profile {report['profile']['name']}, dataset {report['dataset']['manifest_sha256'][:12]}")
+    for name, stats in report["categories"].items():
+        click.echo(f"  {name:<16} IoU {_pm(stats['iou'])} %  CD {_pm(stats['cd'])}  CD-L1 {_pm(stats['cd_l1'])}  "
+                   f"n={stats['iou']['n']} ({stats['iou']['failures']} failed)")
+
+
+@main.command("suite")
+@click.option("--profile", default="cpu", show_default=True, callback=_profile_option,
+              help="Benchmark profile; methods train with theirs of that name.")
+@click.option("--category", default="all", show_default=True, metavar="NAMES",
+              help="Category, comma-separated categories, or 'all' (of the dataset).")
+@click.option("--data", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Dataset folder; without it the profile's dataset is rendered (and reused).")
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
+@click.option("--reports", type=click.Path(file_okay=False, path_type=Path), default=Path("reports"), show_default=True)
+@click.option("--runs", type=click.Path(file_okay=False, path_type=Path), default=Path("runs/benchmark"),
+              show_default=True)
+@click.option("--data-cache", type=click.Path(file_okay=False, path_type=Path), default=Path("data/benchmark"),
+              show_default=True)
+@click.option("--workers", type=click.IntRange(min=1), default=1, show_default=True)
+@click.option("--dry-run", is_flag=True, help="Print the plan and an estimate of its time; run nothing.")
+def suite(profile, category, data, seed, reports, runs, data_cache, workers, dry_run):
+    """Run the paper's experiments (Tables 1-3 and the view-scaling curve) as a resumable plan.
+
+    Killed at any point, the same command continues at the first unfinished run;
+    finished fits are reused. Then see `benchmark leaderboard` and `benchmark compare-paper`.
+
+    \b
+    Examples:
+      benchmark suite --profile cpu --category laptop --dry-run
+      benchmark suite --profile cpu --category laptop
+    """
+    from benchmark.harness import RunConfig
+    from benchmark.suite import estimate_minutes, load_state, plan_suite, run_suite
+    from datagen.cli_common import user_errors
+
+    categories = None if category == "all" else tuple(c.strip() for c in category.split(",") if c.strip())
+    base = RunConfig(method="strobenet", categories=categories, profile=profile, data=data, data_cache=data_cache,
+                     runs_dir=runs, reports_dir=reports, seed=seed, workers=workers)
+    entries = plan_suite(base)
+    if dry_run:
+        done = user_errors(load_state)(base)["done"]
+        for entry in entries:
+            mark = "done" if entry.key in done else "todo"
+            click.echo(f"[{mark}] {entry.describe()}")
+        n = len(categories) if categories else 3
+        todo = [e for e in entries if e.key not in done]
+        click.echo(f"{len(todo)} of {len(entries)} runs to do; about {estimate_minutes(todo, profile, n) / 60:.1f} h "
+                   f"on this 2-core machine for {n} categor{'y' if n == 1 else 'ies'} (profile {profile})")
+        return
+    results = user_errors(run_suite)(base, log=lambda line: click.echo(line, err=True))
+    for entry, status in results:
+        click.echo(f"{status:<8} {entry.describe()}")
 
 
 if __name__ == "__main__":

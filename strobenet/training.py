@@ -38,7 +38,9 @@ CHECKPOINT_NAME = "checkpoint.pt"
 @dataclass(frozen=True)
 class TrainConfig:
     """steps: optimiser steps; batch_size: items per step per process; lr/betas: Adam;
-    log_every/checkpoint_every: in steps; num_workers: DataLoader processes; device: auto|cpu|cuda."""
+    log_every/checkpoint_every: in steps; num_workers: DataLoader processes; device: auto|cpu|cuda;
+    lr_schedule: constant, or cosine (from lr at step 0 to lr * lr_final_fraction at the last
+    step; the rate is a function of the step alone, so a resumed run follows the same curve)."""
 
     steps: int = 1000
     batch_size: int = 8
@@ -51,11 +53,37 @@ class TrainConfig:
     seed: int = 0
     device: str = "auto"
     grad_clip: float | None = None
+    lr_schedule: str = "constant"
+    lr_final_fraction: float = 0.05
 
     def __post_init__(self) -> None:
         for name in ("steps", "batch_size", "log_every", "checkpoint_every"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.lr_schedule not in LR_SCHEDULES:
+            raise ValueError(f"Unknown lr_schedule {self.lr_schedule!r}. Valid values are: {', '.join(LR_SCHEDULES)}")
+
+    def lr_at(self, step: int) -> float:
+        """The learning rate of optimiser step ``step`` (0-based)."""
+        if self.lr_schedule == "constant" or self.steps == 1:
+            return self.lr
+        progress = min(step / (self.steps - 1), 1.0)
+        final = self.lr * self.lr_final_fraction
+        return final + 0.5 * (self.lr - final) * (1.0 + math.cos(math.pi * progress))
+
+    def to_dict(self) -> dict:
+        """As saved in checkpoints. Options added after the first release are left out at their
+        defaults, so runs started before they existed still resume (same config)."""
+        data = asdict(self)
+        for name, default in _LATER_DEFAULTS.items():
+            if data.get(name) == default:
+                data.pop(name)
+        return data
+
+
+LR_SCHEDULES = ("constant", "cosine")
+#: TrainConfig fields added later, with the default that keeps older saved configs equal.
+_LATER_DEFAULTS = {"lr_schedule": "constant", "lr_final_fraction": 0.05}
 
 
 class NonFiniteLossError(RuntimeError):
@@ -179,7 +207,7 @@ def train(model: nn.Module, dataset, config: TrainConfig, out: str | Path, *, re
     dist_info = init_distributed()
     device = select_device(config.device, dist_info)
     out = Path(out)
-    full_config = {"train": asdict(config), **(run_config or {})}
+    full_config = {"train": config.to_dict(), **(run_config or {})}
     ckpt_path = out / CHECKPOINT_NAME
     torch.manual_seed(config.seed)
     model.to(device)
@@ -223,6 +251,9 @@ def train(model: nn.Module, dataset, config: TrainConfig, out: str | Path, *, re
                 raise NonFiniteLossError(f"step {step}: non-finite loss {bad}; lower the learning rate or check the data")
             optimizer.zero_grad(set_to_none=True)
             total.backward()
+            if config.lr_schedule != "constant":
+                for group in optimizer.param_groups:
+                    group["lr"] = config.lr_at(step)
             if config.grad_clip:
                 nn.utils.clip_grad_norm_(model.parameters(), config.grad_clip)
             optimizer.step()

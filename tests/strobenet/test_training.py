@@ -99,3 +99,37 @@ def test_step_sampler_is_a_function_of_step_and_rank():
     r1 = list(StepBatchSampler(100, 4, 10, seed=3, dist_info=DistInfo(1, 2)))
     for a, b in zip(r0, r1, strict=True):
         assert not set(a) & set(b)
+
+
+def test_cosine_schedule_is_a_function_of_the_step_and_resumes_exactly(tmp_path):
+    config = TrainConfig(steps=40, batch_size=4, lr=0.05, checkpoint_every=20, lr_schedule="cosine")
+    assert config.lr_at(0) == 0.05 and abs(config.lr_at(39) - 0.05 * 0.05) < 1e-12
+    assert config.lr_at(10) > config.lr_at(20) > config.lr_at(30)
+    torch.manual_seed(0)
+    straight = Line()
+    train(straight, Points(), config, tmp_path / "a", progress=False)
+    class Killed(Exception):
+        pass
+
+    def kill_at_20(step, losses):
+        if step == 20:
+            raise Killed
+
+    torch.manual_seed(0)
+    with pytest.raises(Killed):  # the same run, killed right after its step-20 checkpoint
+        train(Line(), Points(), config, tmp_path / "b", progress=False, on_step=kill_at_20)
+    resumed = Line()
+    train(resumed, Points(), config, tmp_path / "b", progress=False, resume=True)
+    for a, b in zip(straight.parameters(), resumed.parameters(), strict=True):
+        assert torch.allclose(a, b, atol=1e-6)
+    with pytest.raises(ValueError, match="Unknown lr_schedule 'step'. Valid values are: constant, cosine"):
+        TrainConfig(lr_schedule="step")
+
+
+def test_saved_config_of_a_constant_rate_run_is_unchanged_by_the_schedule_option():
+    from dataclasses import asdict
+
+    config = TrainConfig(steps=5)
+    saved = config.to_dict()
+    assert "lr_schedule" not in saved and "lr_final_fraction" not in saved
+    assert saved == {k: v for k, v in asdict(config).items() if k not in ("lr_schedule", "lr_final_fraction")}

@@ -1,0 +1,206 @@
+"""Train OccNet-C or OccNet-F on a ``datagen render`` dataset with the shared training harness.
+
+    python -m baselines.train --method occnet-c --data data/laptop --category laptop --views 2 \\
+        --profile cpu --out runs/occnet_c_v2
+
+:func:`train_occnet` builds the items (``datagen.reader.MultiViewDataset``, training split,
+the profile's view mode and occupancy points per item), the network
+(``baselines.occnet.OccNet``) and hands both to ``strobenet.training.train``: Adam,
+atomic resumable checkpoints read with ``weights_only=True``, ``losses.csv`` / ``losses.png``,
+NaN guard, CUDA when present. The run config saved in ``out/config.json`` and in every
+checkpoint holds the model config, the data (root, config hash, category), the whole
+profile and the reconstruction volume, so ``baselines.api.load_model`` needs nothing else.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+
+import click
+
+from baselines.methods import METHODS, get_method
+from baselines.runtime import passive_openmp
+from datagen.cli_common import user_errors
+
+
+@dataclass(frozen=True)
+class OccNetProfile:
+    """A training profile (``manifests/profiles/occnet/<name>.toml``).
+
+    image_size: (height, width) pixels the views are resized to. batch_size: items per step.
+    steps: optimiser steps. lr: Adam learning rate; betas: Adam betas. points: occupancy
+    points per item drawn from the stored samples (OccNet: 2048). mode: "stroboscope" (each
+    view another articulation, the paper's setting) or "same_pose". mesh_resolution: grid
+    points along the longest side of the reconstruction volume. query_batch: points per
+    decoder call when meshing. log_every / checkpoint_every: steps. num_workers: DataLoader
+    processes. device: auto | cpu | cuda. seed: weights, batches, views and points.
+    """
+
+    image_size: tuple[int, int] = (240, 320)
+    batch_size: int = 64
+    steps: int = 300_000
+    lr: float = 1e-4
+    betas: tuple[float, float] = (0.9, 0.999)
+    points: int = 2048
+    mode: str = "stroboscope"
+    mesh_resolution: int = 128
+    query_batch: int = 65536
+    log_every: int = 50
+    checkpoint_every: int = 1000
+    num_workers: int = 0
+    device: str = "auto"
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "image_size", tuple(int(v) for v in self.image_size))
+        object.__setattr__(self, "betas", tuple(float(v) for v in self.betas))
+        if self.mode not in ("stroboscope", "same_pose"):
+            raise ValueError(f"Unknown mode {self.mode!r}. Valid values are: stroboscope, same_pose")
+        for name in ("batch_size", "steps", "points", "query_batch", "log_every", "checkpoint_every"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"profile field {name} must be >= 1, got {getattr(self, name)}")
+        if self.mesh_resolution < 2:
+            raise ValueError(f"profile field mesh_resolution must be >= 2, got {self.mesh_resolution}")
+
+    @classmethod
+    def load(cls, name: str) -> OccNetProfile:
+        """The profile ``name`` from ``manifests/profiles/occnet/``; unknown fields are refused."""
+        from strobenet.training import load_profile
+
+        data = load_profile("occnet", name)
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ValueError(f"occnet profile {name!r}: unknown field(s) {unknown}; valid fields are {sorted(known)}")
+        return cls(**data)
+
+    def to_dict(self) -> dict:
+        data = asdict(self)
+        data["image_size"], data["betas"] = list(self.image_size), list(self.betas)
+        return data
+
+
+@dataclass(frozen=True)
+class OccNetRun:
+    """One training run: method (occnet-c | occnet-f), data (dataset folder), category,
+    num_views (V), profile (name in manifests/profiles/occnet/), pretrained (optional path of a
+    torchvision resnet18 state dict for the encoder)."""
+
+    method: str
+    data: str
+    category: str
+    num_views: int
+    profile: str = "cpu"
+    pretrained: str | None = None
+
+
+class ResampledItems:
+    """``repeats`` passes over a :class:`datagen.reader.MultiViewDataset` with fresh draws.
+
+    Index ``i`` is item ``i % n`` drawn at epoch ``i // n`` (n = len(items)), so the harness's
+    epoch-free sampler sees other views, other extra poses and other occupancy points each
+    time it meets an item again, instead of epoch 0's draw forever.
+    """
+
+    def __init__(self, items, repeats: int):
+        if repeats < 1:
+            raise ValueError(f"repeats must be >= 1, got {repeats}")
+        self.items, self.repeats = items, int(repeats)
+
+    def __len__(self) -> int:
+        return len(self.items) * self.repeats
+
+    def __getitem__(self, index: int) -> dict:
+        epoch, item = divmod(int(index), len(self.items))
+        self.items.set_epoch(epoch)
+        return self.items[item]
+
+
+def training_items(run: OccNetRun, profile: OccNetProfile, split: str = "train"):
+    """(MultiViewDataset of ``split``, volume (low, high)) for ``run``: only the fields the method needs."""
+    from datagen.reader import MultiViewDataset, open_dataset
+
+    target = get_method(run.method).target
+    dataset = open_dataset(run.data)
+    volume = dataset.volume(run.category, posed=target == "posed")
+    items = MultiViewDataset(dataset, run.category, split, run.num_views, mode=profile.mode,
+                             occupancy_points=profile.points, seed=profile.seed,
+                             fields=("rgb", f"occ_{target}_points", f"occ_{target}_labels"))
+    return items, volume
+
+
+def run_config(run: OccNetRun, profile: OccNetProfile, model_config, items, volume) -> dict:
+    """The JSON-able provenance of a run, saved with every checkpoint."""
+    import numpy as np
+
+    dataset = items.dataset
+    return {
+        "method": run.method,
+        "model": model_config.to_dict(),
+        "profile": {"name": run.profile, **profile.to_dict()},
+        "data": {"root": str(Path(run.data).resolve()), "config_hash": dataset.config_hash,
+                 "category": run.category, "split": items.split, "items": len(items),
+                 "image_size": list(dataset.image_size)},
+        "volume": [np.asarray(v, dtype=float).tolist() for v in volume],
+        "pretrained": None if run.pretrained is None else str(Path(run.pretrained).resolve()),
+    }
+
+
+def train_occnet(run: OccNetRun, out: str | Path, *, resume: bool = False, progress: bool = True,
+                 profile: OccNetProfile | None = None):
+    """Train ``run`` into folder ``out`` (``profile`` overrides loading ``run.profile``);
+    returns the harness's ``TrainResult``."""
+    import torch
+
+    from baselines.occnet import OccNet, OccNetConfig
+    from strobenet.training import TrainConfig, train
+
+    profile = profile or OccNetProfile.load(run.profile)
+    items, volume = training_items(run, profile)
+    model_config = OccNetConfig(run.method, run.num_views, profile.image_size)
+    torch.manual_seed(profile.seed)  # initial weights (load_model(untrained=True) rebuilds them)
+    model = OccNet(model_config, pretrained=run.pretrained)
+    repeats = math.ceil(profile.steps * profile.batch_size / len(items)) + 1
+    config = TrainConfig(steps=profile.steps, batch_size=profile.batch_size, lr=profile.lr, betas=profile.betas,
+                         log_every=profile.log_every, checkpoint_every=profile.checkpoint_every,
+                         num_workers=profile.num_workers, seed=profile.seed, device=profile.device)
+    return train(model, ResampledItems(items, repeats), config, out, resume=resume, progress=progress,
+                 run_config=run_config(run, profile, model_config, items, volume))
+
+
+@click.command("train", context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 100})
+@click.option("--method", type=click.Choice(list(METHODS)), required=True,
+              help="occnet-c: canonical-articulation target; occnet-f: the first view's articulation.")
+@click.option("--data", type=click.Path(exists=True, file_okay=False), required=True,
+              help="A `datagen render` dataset folder.")
+@click.option("--category", required=True, help="Category to train on (one of the dataset's).")
+@click.option("--views", "num_views", type=click.IntRange(min=1), required=True,
+              help="Number of input views V, fixed for the model's lifetime (the paper: 1, 2, 4).")
+@click.option("--profile", default="cpu", show_default=True, help="manifests/profiles/occnet/<NAME>.toml: smoke, cpu, paper.")
+@click.option("--out", type=click.Path(file_okay=False), required=True, help="Run folder (checkpoint, logs).")
+@click.option("--resume", is_flag=True, help="Continue the checkpoint in --out.")
+@click.option("--pretrained", type=click.Path(exists=True, dir_okay=False), default=None,
+              help="A torchvision resnet18 state dict (.pth) to start the encoder from.")
+@click.option("--progress/--no-progress", default=True, show_default=True)
+@user_errors
+def main(method, data, category, num_views, profile, out, resume, pretrained, progress):
+    """Train OccNet-C or OccNet-F for a fixed number of views.
+
+    \b
+    Examples:
+      python -m baselines.train --method occnet-c --data data/laptop --category laptop --views 2 --out runs/c2
+      python -m baselines.train --method occnet-f --data data/laptop --category laptop --views 1 \\
+          --profile smoke --out runs/f1_smoke
+      python -m baselines.train ... --out runs/c2 --resume
+    """
+    passive_openmp()
+    result = train_occnet(OccNetRun(method, data, category, num_views, profile, pretrained), out,
+                          resume=resume, progress=progress)
+    click.echo(f"{method}: {result.steps} steps in {result.seconds:.1f} s, last loss "
+               f"{result.last_losses.get('loss', float('nan')):.4f}; checkpoint {result.checkpoint}")
+
+
+if __name__ == "__main__":
+    main()

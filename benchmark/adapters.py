@@ -1,0 +1,175 @@
+"""Adapters of the model packages (``strobenet``, ``baselines``) to the benchmark's :class:`Method`.
+
+The model packages never import ``benchmark``; an adapter imports its package only when
+used, through the entry points the packages publish (both take views as the benchmark
+gives them: a list of ``{"rgb": (3, H, W) float32 in [0, 1]}``):
+
+- ``strobenet``: ``strobenet.train.train_strobenet(data, category, views, profile, out, ...)``
+  writes ``out/model.pt``; ``strobenet.api.load_model(path)`` gives a model whose
+  ``reconstruct(views)`` returns a reconstruction with ``mesh_canonical`` (NOCS frame), the
+  estimated ``joints`` and per-view joint values ``view_values``; ``repose(values)`` moves the
+  mesh (rigid skinning). Setting ``input`` scores the mesh re-posed to the FIRST view's
+  estimated joint values (the paper's Table 2 protocol).
+- ``occnet-c`` / ``occnet-f``: ``baselines.train.train_occnet(OccNetRun(...), out)`` writes
+  ``out/checkpoint.pt``; ``baselines.api.load_model(path)`` gives a model with ``num_views``
+  (the only view count it accepts) and ``reconstruct(views)`` -> mesh (NOCS frame).
+
+Until a package provides its entry points, using its method raises
+:class:`MethodUnavailableError` naming what is missing. These adapters are exercised here
+only with stand-in packages (``tests/benchmark/test_methods.py``); they are not presented as
+measured until a real run of the package's method is on the leaderboard.
+"""
+
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import ClassVar
+
+from benchmark.methods import (
+    Method,
+    MethodUnavailableError,
+    Prediction,
+    TrainData,
+    View,
+    make_dataclass_config,
+    register_method,
+)
+
+#: Paper ablations the StrobeNet adapter knows (``--ablation``); the package must support them.
+STROBENET_ABLATIONS = ("no-consistency", "no-local-features")
+#: Sub-folder of the fit folder the package writes its run into.
+MODEL_FOLDER = "model"
+
+
+@dataclass(frozen=True)
+class AdapterConfig:
+    """Adapters have no options of their own: the package's profile file named by ``--profile``
+    (``manifests/profiles/<package>/<profile>.toml``) holds the training configuration.
+    profile: that name (so the config hash differs per profile)."""
+
+    profile: str = "cpu"
+
+
+class PackageAdapter(Method):
+    """A method implemented by another package. ``requires``: (module, attribute) entry points."""
+
+    requires: ClassVar[tuple[tuple[str, str], ...]] = ()
+    issue: ClassVar[str] = ""
+    config_class = AdapterConfig
+
+    def __init__(self) -> None:
+        self.model = None
+        self.setting = "canonical"
+
+    def make_config(self, profile: str, overrides: dict | None = None):
+        return make_dataclass_config(AdapterConfig, {"profile": profile, **(overrides or {})}, self.name)
+
+    @classmethod
+    def entry(cls, module_name: str, attribute: str):
+        """``module_name.attribute``, imported now; raises :class:`MethodUnavailableError` when missing."""
+        try:
+            module = importlib.import_module(module_name)
+        except ImportError as error:
+            raise MethodUnavailableError(
+                f"method {cls.name!r} is not available yet: cannot import {module_name} ({error}); "
+                f"it lands with {cls.issue}") from error
+        value = getattr(module, attribute, None)
+        if value is None:
+            raise MethodUnavailableError(
+                f"method {cls.name!r} is not available yet: {module_name} has no {attribute} "
+                f"(the entry point benchmark/adapters.py calls; it lands with {cls.issue})")
+        return value
+
+    @classmethod
+    def available(cls) -> tuple[bool, str]:
+        """(True, "") when every entry point imports, else (False, why)."""
+        try:
+            for module_name, attribute in cls.requires:
+                cls.entry(module_name, attribute)
+        except MethodUnavailableError as error:
+            return False, str(error)
+        return True, ""
+
+    @staticmethod
+    def _resume(out: Path) -> bool:
+        return out.is_dir() and any(out.iterdir())
+
+
+@register_method("strobenet")
+class StrobeNetAdapter(PackageAdapter):
+    requires = (("strobenet.train", "train_strobenet"), ("strobenet.api", "load_model"))
+    issue = "issue 4 (strobenet)"
+    ablations = STROBENET_ABLATIONS
+    description = "StrobeNet (ICCV 2021), any number of views"
+
+    def fit(self, train_data: TrainData, config: AdapterConfig, out_dir: Path) -> None:
+        train = self.entry("strobenet.train", "train_strobenet")
+        if train_data.ablation is not None:
+            raise MethodUnavailableError(
+                f"strobenet ablation {train_data.ablation!r}: strobenet.train.train_strobenet takes no ablation "
+                f"option yet (the benchmark needs one per {', '.join(STROBENET_ABLATIONS)}; {self.issue})")
+        out = Path(out_dir) / MODEL_FOLDER
+        summary = train(train_data.dataset.root, train_data.category, train_data.views, config.profile, out,
+                        resume=self._resume(out), progress=False, seed=train_data.seed, log=lambda line: None)
+        self.model = self.entry("strobenet.api", "load_model")(getattr(summary, "model", out))
+        self.setting = train_data.setting
+
+    def load(self, train_data: TrainData, config: AdapterConfig, out_dir: Path) -> None:
+        self.model = self.entry("strobenet.api", "load_model")(Path(out_dir) / MODEL_FOLDER)
+        self.setting = train_data.setting
+
+    def predict(self, views: list[View]) -> Prediction:
+        if self.model is None:
+            raise RuntimeError("strobenet: predict() before fit() or load()")
+        rec = self.model.reconstruct(views)
+        if self.setting == "input":  # the first view's articulation, from the model's own joint estimates
+            mesh = rec.repose(list(rec.view_values[0]))
+        else:
+            mesh = rec.mesh_canonical
+        return Prediction(mesh=mesh, joints=list(rec.joints), extras={"vertex_parts": rec.vertex_parts})
+
+
+class OccNetAdapter(PackageAdapter):
+    requires = (("baselines.train", "train_occnet"), ("baselines.train", "OccNetRun"), ("baselines.api", "load_model"))
+    issue = "issue 5 (baselines)"
+    setting_specific_fit = True
+
+    @property
+    def num_views_supported(self) -> tuple[int, ...] | None:
+        count = getattr(self.model, "num_views", None)
+        return None if count is None else (int(count),)
+
+    def _checkpoint(self, out_dir: Path) -> Path:
+        return Path(out_dir) / MODEL_FOLDER / "checkpoint.pt"
+
+    def fit(self, train_data: TrainData, config: AdapterConfig, out_dir: Path) -> None:
+        train = self.entry("baselines.train", "train_occnet")
+        run = self.entry("baselines.train", "OccNetRun")(
+            method=self.name, data=str(train_data.dataset.root), category=train_data.category,
+            num_views=train_data.views, profile=config.profile)
+        out = Path(out_dir) / MODEL_FOLDER
+        train(run, out, resume=self._resume(out), progress=False)
+        self.load(train_data, config, out_dir)
+
+    def load(self, train_data: TrainData, config: AdapterConfig, out_dir: Path) -> None:
+        self.model = self.entry("baselines.api", "load_model")(self._checkpoint(out_dir))
+        self.setting = train_data.setting
+
+    def predict(self, views: list[View]) -> Prediction:
+        if self.model is None:
+            raise RuntimeError(f"{self.name}: predict() before fit() or load()")
+        return Prediction(mesh=self.model.reconstruct(views))
+
+
+@register_method("occnet-c")
+class OccNetCAdapter(OccNetAdapter):
+    settings = ("canonical",)
+    description = "OccNet supervised with the canonical shape; fixed view count"
+
+
+@register_method("occnet-f")
+class OccNetFAdapter(OccNetAdapter):
+    settings = ("input",)
+    description = "OccNet supervised with the first view's articulation; fixed view count"

@@ -1,0 +1,322 @@
+"""``benchmark run``: fit a method per category, evaluate it on the test split, report, rank.
+
+:func:`run_benchmark` does, for one :class:`RunConfig`:
+
+1. the dataset: ``--data`` (manifest read and validated, every shard of the chosen categories
+   checked against the manifest's size and sha256; ``verify=True`` runs ``datagen verify`` in
+   full), or, without ``--data``, the profile's dataset rendered by datagen into
+   ``data_cache/<profile>-<config hash>`` (reused, and resumed when interrupted);
+2. per category, the fit: reused from ``runs_dir/<method>/<category>/<fit key>/`` when a finished
+   fit of the same method, config hash, dataset checksum, views and seed is there
+   (``fit.json`` is written last), else fitted there;
+3. per eval view count, every test sample scored (:mod:`benchmark.evaluate`), one run report
+   written (``reports_dir/runs/<run id>.json``), and the leaderboard updated.
+
+Killed at any point, the same call resumes: finished fits are reused, evaluations redone.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from benchmark.evaluate import SampleResult, evaluate_category, summarize
+from benchmark.leaderboard import LEADERBOARD_NAME, update_leaderboard
+from benchmark.methods import Method, TrainData, get_method
+from benchmark.profiles import Profile, load_profile
+from benchmark.report import (
+    SCHEMA_VERSION,
+    UNITS,
+    ReportError,
+    atomic_write_json,
+    code_version,
+    config_hash,
+    hardware,
+    now_iso,
+    read_json,
+    sha256_file,
+    write_report,
+)
+from datagen.reader import MANIFEST_NAME, Dataset, DatasetError, open_dataset
+from datagen.seeding import rng_for
+
+FIT_RECORD = "fit.json"
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """One ``benchmark run``.
+
+    method: registry name; categories: names, or None for every category of the dataset;
+    setting: "canonical" | "input"; views: training view count (None for methods that do not
+    train on views); eval_views: view counts to evaluate (None: ``views``, or 1);
+    profile: benchmark profile name; data: dataset folder (None: render the profile's);
+    data_cache / runs_dir / reports_dir: folders for rendered data, fits, reports;
+    seed: global seed (>= 0); ablation: a paper ablation the method supports, or None;
+    method_options: overrides of the method's config fields; verify: full ``datagen verify``;
+    gallery: write reconstruction PNGs; workers: datagen render processes.
+    """
+
+    method: str
+    categories: tuple[str, ...] | None = None
+    setting: str = "canonical"
+    views: int | None = None
+    eval_views: tuple[int, ...] | None = None
+    profile: str = "cpu"
+    data: Path | None = None
+    data_cache: Path = Path("data/benchmark")
+    runs_dir: Path = Path("runs/benchmark")
+    reports_dir: Path = Path("reports")
+    seed: int = 0
+    ablation: str | None = None
+    method_options: dict = field(default_factory=dict)
+    verify: bool = False
+    gallery: bool = False
+    workers: int = 1
+
+
+@dataclass
+class RunOutcome:
+    """reports: (eval views, report path, report) per evaluation; leaderboard: its path; outcomes:
+    what the leaderboard did with each complete report ("added", "replaced", "kept")."""
+
+    reports: list[tuple[int, Path, dict]]
+    leaderboard: Path
+    outcomes: list[str]
+
+
+# ------------------------------------------------------------------ data
+def check_shards(dataset: Dataset, categories: list[str]) -> None:
+    """Every shard of ``categories`` exists with the manifest's size and sha256 (else DatasetError)."""
+    for shard in dataset.shards:
+        if shard.category not in categories:
+            continue
+        path = dataset.root / shard.path
+        if not path.is_file():
+            raise DatasetError(f"{path}: shard listed in the manifest is missing; run `datagen verify {dataset.root}`")
+        size = path.stat().st_size
+        if size != shard.bytes:
+            raise DatasetError(f"{path}: {size} bytes, the manifest says {shard.bytes} (truncated or replaced?); "
+                               f"run `datagen verify {dataset.root}`")
+        if sha256_file(path) != shard.sha256:
+            raise DatasetError(f"{path}: sha256 differs from the manifest's (corrupt or edited shard); "
+                               f"run `datagen verify {dataset.root}`")
+
+
+def verify_full(dataset: Dataset) -> None:
+    from datagen.verify import verify_dataset
+
+    report = verify_dataset(dataset.root)
+    if not report.ok:
+        shown = "; ".join(str(p) for p in report.problems[:3])
+        raise DatasetError(f"{report.summary()}: {shown}")
+
+
+def render_profile_dataset(profile: Profile, categories: list[str], seed: int, cache: Path, workers: int,
+                           log: Callable[[str], None]) -> Path:
+    """Render (or reuse) the profile's dataset of ``categories`` under ``cache``; returns its folder."""
+    from datagen.categories import category_names
+    from datagen.config import RenderConfig
+    from datagen.render.job import run
+
+    valid = category_names()
+    unknown = [c for c in categories if c not in valid]
+    if unknown:
+        raise ValueError(f"Unknown category {', '.join(map(repr, unknown))}. Valid values are: {', '.join(valid)}")
+    fields = {**profile.data, "categories": list(categories), "seed": seed}
+    try:
+        config = RenderConfig.from_dict(fields)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"{profile.path}: field 'data': {error}") from error
+    out = Path(cache) / f"{profile.name}-{config.hash}"
+    if not (out / MANIFEST_NAME).exists():
+        log(f"rendering the {profile.name} profile's dataset of {', '.join(categories)} into {out} "
+            "(reused next time)")
+    result = run(config, out, workers=workers, progress=False)
+    if result.manifest is None:
+        raise DatasetError(f"{out}: the render did not finish (no manifest); run the same command again")
+    return out
+
+
+# ------------------------------------------------------------------ fit
+def fit_or_load(method: Method, train_data: TrainData, method_config, fit_info: dict, runs_dir: Path,
+                log: Callable[[str], None]) -> tuple[float, bool]:
+    """Fit ``method`` (or reload its finished fit); returns (fit wall seconds, reused)."""
+    key = config_hash(fit_info)
+    fit_dir = Path(runs_dir) / method.name / train_data.category / key
+    record_path = fit_dir / FIT_RECORD
+    if record_path.exists():
+        try:
+            record = read_json(record_path, "fit record")
+        except ReportError as error:
+            raise ReportError(f"{error}; delete {fit_dir} to fit again") from error
+        if not isinstance(record, dict) or record.get("fit") != fit_info:
+            saved = record.get("fit") if isinstance(record, dict) else record
+            raise ValueError(f"{record_path}: a fit of another config is stored here ({saved}), expected "
+                             f"{fit_info}; delete {fit_dir} to fit again")
+        if record.get("complete") is True:
+            try:
+                method.load(train_data, method_config, fit_dir)
+            except NotImplementedError:
+                log(f"{method.name}: cannot reload its fit in {fit_dir}; fitting again")
+            else:
+                log(f"{method.name} {train_data.category}: reusing the fit in {fit_dir}")
+                return float(record.get("train_wall_s", 0.0)), True
+    log(f"{method.name} {train_data.category}: fitting into {fit_dir}")
+    fit_dir.mkdir(parents=True, exist_ok=True)
+    start = time.perf_counter()
+    method.fit(train_data, method_config, fit_dir)
+    seconds = time.perf_counter() - start
+    atomic_write_json(record_path, {"fit": fit_info, "complete": True, "train_wall_s": seconds, "date": now_iso(),
+                                    "code_version": code_version()})
+    return seconds, False
+
+
+# ------------------------------------------------------------------ run
+def resolve_categories(requested: tuple[str, ...] | None, available: list[str], where: str) -> list[str]:
+    if not requested or tuple(requested) == ("all",):
+        return list(available)
+    unknown = [c for c in requested if c not in available]
+    if unknown:
+        raise ValueError(f"Unknown category {', '.join(map(repr, unknown))}. Valid values are: all, "
+                         f"{', '.join(available)} (the categories of {where})")
+    return list(dict.fromkeys(requested))
+
+
+def check_method_options(cls: type[Method], config: RunConfig) -> tuple[int | None, tuple[int, ...]]:
+    """(training views, eval view counts) after validating setting, ablation and views for ``cls``."""
+    if config.setting not in cls.settings:
+        raise ValueError(f"Unknown setting {config.setting!r} for method {cls.name!r}. Valid values are: "
+                         f"{', '.join(cls.settings)}")
+    if config.ablation is not None and config.ablation not in cls.ablations:
+        valid = ", ".join(cls.ablations) if cls.ablations else f"none ({cls.name} has no ablations)"
+        raise ValueError(f"Unknown ablation {config.ablation!r} for method {cls.name!r}. Valid values are: {valid}")
+    views = config.views if cls.uses_images else None
+    if cls.uses_images and views is None:
+        raise ValueError(f"--views is required for method {cls.name!r} (the number of views it trains on)")
+    for count in (views, *(config.eval_views or ())):
+        if count is not None and (isinstance(count, bool) or not isinstance(count, int) or count < 1):
+            raise ValueError(f"view counts must be integers >= 1, got {count!r}")
+    eval_views = tuple(config.eval_views) if config.eval_views else ((views,) if views else (1,))
+    return views, eval_views
+
+
+def run_benchmark(config: RunConfig, log: Callable[[str], None] = print) -> RunOutcome:
+    """Fit, evaluate, report and rank (see the module docstring); returns what was written."""
+    cls = get_method(config.method)
+    profile = load_profile(config.profile)
+    views, eval_views = check_method_options(cls, config)
+    if config.seed < 0:
+        raise ValueError(f"seed must be >= 0, got {config.seed}")
+
+    if config.data is not None:
+        dataset = open_dataset(config.data)
+        categories = resolve_categories(config.categories, dataset.categories, str(config.data))
+    else:
+        from datagen.categories import category_names
+
+        categories = resolve_categories(config.categories, category_names(), "datagen")
+        dataset = open_dataset(render_profile_dataset(profile, categories, config.seed, config.data_cache,
+                                                      config.workers, log))
+    check_shards(dataset, categories)
+    if config.verify:
+        verify_full(dataset)
+    for category in categories:
+        if not dataset.instances(category, "test"):
+            raise DatasetError(f"{dataset.root}: category {category!r} has no test instances to evaluate")
+    manifest_sha = sha256_file(dataset.manifest_path)
+
+    methods: dict[str, Method] = {}
+    train_seconds, reused = 0.0, True
+    method_config = None
+    for category in categories:
+        method = cls()
+        method_config = method.make_config(profile.name, config.method_options)
+        train_data = TrainData(dataset, category, config.setting, views, config.seed, profile.name,
+                               ablation=config.ablation)
+        fit_info = {"method": cls.name, "config": asdict(method_config), "config_hash": config_hash(asdict(method_config)),
+                    "dataset_manifest_sha256": manifest_sha, "category": category,
+                    "setting": config.setting if cls.setting_specific_fit else None, "train_views": views,
+                    "seed": config.seed, "ablation": config.ablation, "profile": profile.name}
+        seconds, was_reused = fit_or_load(method, train_data, method_config, fit_info, config.runs_dir, log)
+        train_seconds += seconds
+        reused = reused and was_reused
+        methods[category] = method
+
+    common = {
+        "schema_version": SCHEMA_VERSION,
+        "method": {"name": cls.name, "config": asdict(method_config), "config_hash": config_hash(asdict(method_config)),
+                   "ablation": config.ablation},
+        "profile": profile.to_dict(), "code_version": code_version(),
+        "dataset": {"root": str(dataset.root), "manifest_sha256": manifest_sha,
+                    "format_version": dataset.format_version, "config_hash": dataset.config_hash},
+        "setting": config.setting, "train_views": views, "units": dict(UNITS), "train_reused": reused,
+        "hardware": hardware(), "seed": config.seed,
+    }
+    board_path = Path(config.reports_dir) / LEADERBOARD_NAME
+    outcome = RunOutcome([], board_path, [])
+    for q in eval_views:
+        date = now_iso()
+        run_id = _run_id(cls.name, config, views, q, date, manifest_sha)
+        path = Path(config.reports_dir) / "runs" / f"{run_id}.json"
+        report = {**common, "run_id": run_id, "eval_views": q, "date": date}
+        unsupported = [c for c, m in methods.items() if m.num_views_supported is not None
+                       and q not in m.num_views_supported]
+        if unsupported:
+            supported = methods[unsupported[0]].num_views_supported
+            note = (f"{cls.name} cannot take {q} view(s) (it accepts {', '.join(map(str, supported))}); "
+                    "not evaluated")
+            log(note)
+            report.update(status="unsupported", note=note, categories={},
+                          means={"cd": None, "cd_l1": None, "iou": None},
+                          wall_time_s={"train": train_seconds, "eval": 0.0}, samples=[])
+            write_report(report, path)
+            outcome.reports.append((q, path, report))
+            continue
+        start = time.perf_counter()
+        samples: list[SampleResult] = []
+        for category in categories:
+            on_prediction = _gallery_writer(config, run_id, category, dataset, config.setting) if config.gallery \
+                else None
+            samples += evaluate_category(methods[category], dataset, category, config.setting, q, profile,
+                                         config.seed, log, on_prediction)
+        per_category, means = summarize(samples)
+        report.update(status="complete", categories=per_category, means=means,
+                      wall_time_s={"train": train_seconds, "eval": time.perf_counter() - start},
+                      samples=[s.to_dict() for s in samples])
+        write_report(report, path)
+        outcome.reports.append((q, path, report))
+        outcome.outcomes.append(update_leaderboard(board_path, report, path))
+    return outcome
+
+
+def _run_id(method: str, config: RunConfig, views: int | None, q: int, date: str, manifest_sha: str) -> str:
+    stamp = date.replace("-", "").replace(":", "")
+    ablation = f"-{config.ablation}" if config.ablation else ""
+    salt = config_hash([method, config.ablation, config.setting, views, q, config.profile, manifest_sha,
+                        config.seed, date, time.perf_counter_ns()])[:8]
+    return f"{stamp}-{method}{ablation}-{config.setting}-t{views or 'x'}-e{q}-{salt}"
+
+
+def _gallery_writer(config: RunConfig, run_id: str, category: str, dataset: Dataset, setting: str):
+    """A callback writing the first sample's prediction beside its ground truth as a PNG."""
+    from benchmark.gallery import render_comparison
+    from benchmark.meshing import mesh_from_occupancy
+
+    done = []
+
+    def write(result: SampleResult, prediction, gt) -> None:
+        if done:
+            return
+        done.append(True)
+        mesh = prediction.mesh
+        if mesh is None and prediction.occupancy is not None:
+            mesh = mesh_from_occupancy(prediction.occupancy, dataset.volume(category, posed=setting == "input"), 64)
+        title = (f"{run_id}\n{category}/{result.instance} pose {result.pose}: IoU {result.iou:.1f}%, "
+                 f"CD {'-' if result.cd is None else f'{result.cd:.2f}'}")
+        render_comparison(mesh, gt, Path(config.reports_dir) / "gallery" / f"{run_id}-{category}.png", title,
+                          rng_for(config.seed, "gallery", category))
+
+    return write

@@ -1,0 +1,384 @@
+"""``reports/leaderboard.json``: the best run per key, and its Markdown tables and HTML page.
+
+Key: (method, ablation, setting, train views, eval views, profile, dataset manifest checksum,
+categories). Best: highest mean IoU, then lowest mean CD, then the newest. Two runs that finish
+at once both land: every update holds an exclusive ``fcntl.flock`` on ``leaderboard.json.lock``
+while it reads, merges and atomically replaces the file.
+
+The tables follow the paper's: Table 1 (canonical articulation) and Table 2 (input articulation)
+with CD and IoU per category and their means, rows by view count and method; Table 3 (ablations);
+and the view-scaling table (a model trained on V views evaluated on others).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import html
+import os
+from collections.abc import Iterator
+from pathlib import Path
+
+from benchmark.report import (
+    SCHEMA_DIR,
+    SCHEMA_VERSION,
+    ReportError,
+    atomic_write_json,
+    now_iso,
+    read_json,
+    read_report,
+    validate,
+)
+
+LEADERBOARD_NAME = "leaderboard.json"
+LEADERBOARD_SCHEMA = SCHEMA_DIR / "leaderboard.schema.json"
+#: Column order of categories (the paper's first) and row order of methods.
+PAPER_CATEGORIES = ("eyeglasses", "laptop", "oven")
+METHOD_ORDER = ("mean-shape", "occnet-c", "occnet-f", "strobenet")
+KEY_FIELDS = ("method", "ablation", "setting", "train_views", "eval_views", "profile", "dataset", "categories")
+
+
+# ------------------------------------------------------------------ entries
+def entry_from_report(report: dict, report_path: Path, board_dir: Path) -> dict:
+    """The leaderboard entry summarising a complete run report."""
+    if report["status"] != "complete":
+        raise ValueError(f"{report_path}: status {report['status']!r}: only complete runs go on the leaderboard")
+    try:
+        relative = os.path.relpath(Path(report_path).resolve(), Path(board_dir).resolve())
+    except ValueError:  # another drive (Windows)
+        relative = str(Path(report_path).resolve())
+    per_category = {
+        name: {"cd": c["cd"]["mean"], "cd_std": c["cd"]["std"], "cd_l1": c["cd_l1"]["mean"], "iou": c["iou"]["mean"],
+               "iou_std": c["iou"]["std"], "n": c["iou"]["n"], "failures": c["iou"]["failures"]}
+        for name, c in report["categories"].items()
+    }
+    return {
+        "method": report["method"]["name"], "ablation": report["method"]["ablation"], "setting": report["setting"],
+        "train_views": report["train_views"], "eval_views": report["eval_views"],
+        "profile": report["profile"]["name"], "dataset": report["dataset"]["manifest_sha256"][:12],
+        "categories": sorted(report["categories"]), "run_id": report["run_id"], "report": relative,
+        "date": report["date"], "code_version": report["code_version"], "means": dict(report["means"]),
+        "per_category": per_category, "wall_time_s": dict(report["wall_time_s"]),
+    }
+
+
+def entry_key(entry: dict) -> tuple:
+    return tuple(tuple(entry[k]) if isinstance(entry[k], list) else entry[k] for k in KEY_FIELDS)
+
+
+def is_better(new: dict, old: dict) -> bool:
+    """Higher mean IoU, then lower mean CD, then newer (a missing value ranks last)."""
+    def rank(e):
+        iou, cd = e["means"]["iou"], e["means"]["cd"]
+        return (iou if iou is not None else float("-inf"), -(cd if cd is not None else float("inf")), e["date"])
+    return rank(new) > rank(old)
+
+
+# ------------------------------------------------------------------ file
+def empty_board() -> dict:
+    return {"schema_version": SCHEMA_VERSION, "updated": now_iso(), "entries": []}
+
+
+def read_leaderboard(path: Path, missing_ok: bool = False) -> dict:
+    """The leaderboard at ``path``, validated; a missing file is an error unless ``missing_ok`` (empty board)."""
+    path = Path(path)
+    if missing_ok and not path.exists():
+        return empty_board()
+    data = read_json(path, "leaderboard")
+    validate(data, LEADERBOARD_SCHEMA, path)
+    return data
+
+
+@contextlib.contextmanager
+def locked(path: Path) -> Iterator[None]:
+    """Hold an exclusive lock on ``<path>.lock`` (blocks until the other writer is done)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path.with_name(path.name + ".lock"), "a+") as lock:
+        fcntl.flock(lock.fileno(), fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(lock.fileno(), fcntl.LOCK_UN)
+
+
+def merge_entry(board: dict, entry: dict) -> str:
+    """Put ``entry`` on ``board`` if it is the best of its key; returns "added", "replaced" or "kept"."""
+    key = entry_key(entry)
+    for i, old in enumerate(board["entries"]):
+        if entry_key(old) == key:
+            if is_better(entry, old):
+                board["entries"][i] = entry
+                return "replaced"
+            return "kept"
+    board["entries"].append(entry)
+    return "added"
+
+
+def update_leaderboard(path: Path, report: dict, report_path: Path) -> str:
+    """Merge the run ``report`` (written at ``report_path``) into the leaderboard at ``path``, under the lock.
+
+    A corrupt leaderboard raises :class:`ReportError` and is left as it is (never silently replaced).
+    """
+    path = Path(path)
+    with locked(path):
+        board = read_leaderboard(path, missing_ok=True)
+        outcome = merge_entry(board, entry_from_report(report, report_path, path.parent))
+        board["entries"].sort(key=_sort_key)
+        board["updated"] = now_iso()
+        validate(board, LEADERBOARD_SCHEMA, path)
+        atomic_write_json(path, board)
+    return outcome
+
+
+def rebuild_leaderboard(path: Path, reports_dir: Path) -> dict:
+    """Rebuild the leaderboard at ``path`` from every report ``reports_dir/*.json`` (each validated)."""
+    path = Path(path)
+    board = empty_board()
+    for report_path in sorted(Path(reports_dir).glob("*.json")):
+        report = read_report(report_path)
+        if report["status"] == "complete":
+            merge_entry(board, entry_from_report(report, report_path, path.parent))
+    board["entries"].sort(key=_sort_key)
+    with locked(path):
+        validate(board, LEADERBOARD_SCHEMA, path)
+        atomic_write_json(path, board)
+    return board
+
+
+def _method_rank(entry: dict) -> tuple:
+    name = entry["method"]
+    return (METHOD_ORDER.index(name) if name in METHOD_ORDER else len(METHOD_ORDER), name, entry["ablation"] or "")
+
+
+def _sort_key(entry: dict) -> tuple:
+    return (entry["profile"], entry["dataset"], entry["setting"], entry["eval_views"], _method_rank(entry),
+            entry["train_views"] or 0)
+
+
+# ------------------------------------------------------------------ tables
+def _fmt(mean, std=None, digits: int = 2) -> str:
+    if mean is None:
+        return "-"
+    return f"{mean:.{digits}f}" if std is None else f"{mean:.{digits}f} ± {std:.{digits}f}"
+
+
+def ordered_categories(entries: list[dict]) -> list[str]:
+    names = {c for e in entries for c in e["categories"]}
+    return [c for c in PAPER_CATEGORIES if c in names] + sorted(names - set(PAPER_CATEGORIES))
+
+
+def _label(entry: dict) -> str:
+    label = entry["method"] + (f" ({entry['ablation']})" if entry["ablation"] else "")
+    if entry["train_views"] is not None and entry["train_views"] != entry["eval_views"]:
+        label += f" [trained on {entry['train_views']}]"
+    return label
+
+
+def groups(board: dict) -> dict[tuple[str, str], list[dict]]:
+    """(profile, dataset) -> its entries (numbers are only comparable within a group)."""
+    out: dict[tuple[str, str], list[dict]] = {}
+    for entry in board["entries"]:
+        out.setdefault((entry["profile"], entry["dataset"]), []).append(entry)
+    return out
+
+
+def paper_table(entries: list[dict], setting: str) -> tuple[list[str], list[list[str]]] | None:
+    """Header and rows of Table 1 (``canonical``) or 2 (``input``): views x method; CD and IoU per category."""
+    chosen = [e for e in entries if e["setting"] == setting and e["ablation"] is None
+              and e["train_views"] in (None, e["eval_views"])]
+    if not chosen:
+        return None
+    categories = ordered_categories(chosen)
+    header = ["Views", "Method"] + [f"{c} {m}" for c in categories for m in ("CD", "IoU")] + \
+        ["mean CD", "mean IoU", "n (failed)"]
+    rows = []
+    for e in sorted(chosen, key=lambda e: (e["eval_views"], _method_rank(e))):
+        cells = [str(e["eval_views"]), _label(e)]
+        for c in categories:
+            stats = e["per_category"].get(c)
+            cells += ([_fmt(stats["cd"], stats["cd_std"]), _fmt(stats["iou"], stats["iou_std"])] if stats
+                      else ["-", "-"])
+        n = sum(s["n"] for s in e["per_category"].values())
+        failed = sum(s["failures"] for s in e["per_category"].values())
+        cells += [_fmt(e["means"]["cd"]), _fmt(e["means"]["iou"]), f"{n} ({failed})"]
+        rows.append(cells)
+    return header, rows
+
+
+def ablation_table(entries: list[dict]) -> tuple[list[str], list[list[str]]] | None:
+    """Table 3: every ablated run beside the full method at the same views (canonical setting)."""
+    ablated = [e for e in entries if e["ablation"] is not None and e["setting"] == "canonical"]
+    if not ablated:
+        return None
+    wanted = {(e["method"], e["train_views"], e["eval_views"]) for e in ablated}
+    chosen = [e for e in entries if e["setting"] == "canonical"
+              and (e["method"], e["train_views"], e["eval_views"]) in wanted]
+    categories = ordered_categories(chosen)
+    header = ["Views", "Variant"] + [f"{c} {m}" for c in categories for m in ("CD", "IoU")] + ["mean CD", "mean IoU"]
+    rows = []
+    for e in sorted(chosen, key=lambda e: (e["eval_views"], e["method"], e["ablation"] or "")):
+        cells = [str(e["eval_views"]), _label(e) if e["ablation"] else f"{e['method']} (full)"]
+        for c in categories:
+            s = e["per_category"].get(c)
+            cells += [_fmt(s["cd"], s["cd_std"]), _fmt(s["iou"], s["iou_std"])] if s else ["-", "-"]
+        cells += [_fmt(e["means"]["cd"]), _fmt(e["means"]["iou"])]
+        rows.append(cells)
+    return header, rows
+
+
+def view_scaling_table(entries: list[dict]) -> tuple[list[str], list[list[str]]] | None:
+    """Mean CD / IoU of each (method, setting, trained on V) at every evaluated view count."""
+    lines: dict[tuple, dict[int, dict]] = {}
+    for e in entries:
+        if e["ablation"] is None:
+            lines.setdefault((e["method"], e["setting"], e["train_views"]), {})[e["eval_views"]] = e
+    lines = {k: v for k, v in lines.items() if len(v) > 1}
+    if not lines:
+        return None
+    counts = sorted({q for v in lines.values() for q in v})
+    header = ["Method", "Setting", "Trained on"] + [f"{q} view{'s' if q > 1 else ''} CD / IoU" for q in counts]
+    rows = []
+    for (method, setting, train), by_views in sorted(lines.items(), key=lambda kv: (kv[0][1], str(kv[0]))):
+        cells = [method, setting, "-" if train is None else str(train)]
+        for q in counts:
+            e = by_views.get(q)
+            cells.append(f"{_fmt(e['means']['cd'])} / {_fmt(e['means']['iou'])}" if e else "-")
+        rows.append(cells)
+    return header, rows
+
+
+def tables(entries: list[dict]) -> list[tuple[str, tuple[list[str], list[list[str]]]]]:
+    """(title, (header, rows)) of every table that has rows."""
+    made = [("Table 1: articulation-canonicalised shape", paper_table(entries, "canonical")),
+            ("Table 2: shape in the input (first view's) articulation", paper_table(entries, "input")),
+            ("Table 3: ablations", ablation_table(entries)),
+            ("View scaling: trained on V views, evaluated on others", view_scaling_table(entries))]
+    return [(title, table) for title, table in made if table is not None]
+
+
+UNITS_LINE = ("CD = Chamfer-L2 x1000 (NOCS units²), IoU in %, mean ± std over test samples; failed samples "
+              "score IoU 0 and the run's worst CD. Absolute CD is not comparable with the paper's; ratios are.")
+
+
+def markdown(board: dict) -> str:
+    """The leaderboard as Markdown tables, one section per (profile, dataset)."""
+    if not board["entries"]:
+        return "No runs on the leaderboard yet (run `benchmark run`).\n"
+    out = []
+    for (profile, dataset), entries in groups(board).items():
+        out.append(f"## Profile `{profile}`, dataset `{dataset}`\n")
+        for title, (header, rows) in tables(entries):
+            out.append(f"### {title}\n")
+            out.append("| " + " | ".join(header) + " |")
+            out.append("|" + "|".join("---" for _ in header) + "|")
+            out.extend("| " + " | ".join(row) + " |" for row in rows)
+            out.append("")
+        out.append(UNITS_LINE + "\n")
+    return "\n".join(out)
+
+
+# ------------------------------------------------------------------ HTML
+def _plots(entries: list[dict], folder: Path, stem: str) -> list[tuple[str, str]]:
+    """PNG plots of one (profile, dataset) group; returns (file name, caption) pairs."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    folder.mkdir(parents=True, exist_ok=True)
+    made = []
+    for setting in ("canonical", "input"):
+        mine = [e for e in entries if e["setting"] == setting]
+        if not mine:
+            continue
+        lines: dict[str, list[dict]] = {}
+        for e in mine:
+            name = e["method"] + (f" ({e['ablation']})" if e["ablation"] else "") + \
+                ("" if e["train_views"] is None else f", trained on {e['train_views']}")
+            lines.setdefault(name, []).append(e)
+        figure, axes = plt.subplots(1, 2, figsize=(10, 4))
+        for name, points in sorted(lines.items()):
+            points.sort(key=lambda e: e["eval_views"])
+            for ax, metric in zip(axes, ("cd", "iou"), strict=True):
+                xs = [e["eval_views"] for e in points if e["means"][metric] is not None]
+                ys = [e["means"][metric] for e in points if e["means"][metric] is not None]
+                ax.plot(xs, ys, marker="o", label=name)
+        for ax, title in zip(axes, ("mean CD (x1000) vs views, lower is better", "mean IoU (%) vs views"),
+                             strict=True):
+            ax.set_title(title, fontsize=10)
+            ax.set_xlabel("input views")
+            ax.grid(alpha=0.3)
+        axes[1].legend(fontsize=7)
+        figure.suptitle(f"{setting} articulation")
+        figure.tight_layout()
+        name = f"{stem}-{setting}-views.png"
+        figure.savefig(folder / name, dpi=100)
+        plt.close(figure)
+        made.append((name, f"CD and IoU against the number of views ({setting})"))
+
+        categories = ordered_categories(mine)
+        bars = sorted(mine, key=lambda e: (e["eval_views"], _method_rank(e)))
+        figure, axes = plt.subplots(1, 2, figsize=(10, 4))
+        width = 0.8 / max(len(bars), 1)
+        for k, e in enumerate(bars):
+            for ax, metric in zip(axes, ("cd", "iou"), strict=True):
+                values = [(e["per_category"].get(c) or {}).get(metric) for c in categories]
+                xs = [i + k * width for i, v in enumerate(values) if v is not None]
+                ax.bar(xs, [v for v in values if v is not None], width,
+                       label=f"{_label(e)}, {e['eval_views']} view(s)")
+        for ax, title in zip(axes, ("CD (x1000) per category", "IoU (%) per category"), strict=True):
+            ax.set_xticks([i + 0.4 - width / 2 for i in range(len(categories))], categories)
+            ax.set_title(title, fontsize=10)
+            ax.grid(alpha=0.3, axis="y")
+        axes[1].legend(fontsize=7)
+        figure.tight_layout()
+        name = f"{stem}-{setting}-categories.png"
+        figure.savefig(folder / name, dpi=100)
+        plt.close(figure)
+        made.append((name, f"per-category CD and IoU ({setting})"))
+    return made
+
+
+def _html_table(header: list[str], rows: list[list[str]]) -> str:
+    head = "".join(f"<th>{html.escape(h)}</th>" for h in header)
+    body = "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in row) + "</tr>" for row in rows)
+    return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+
+
+def write_html(board: dict, out_dir: Path) -> Path:
+    """Write ``out_dir/index.html`` with the tables, plots (``out_dir/plots/*.png``) and the gallery of
+    reconstruction PNGs found in ``out_dir/gallery/``; returns the page's path."""
+    out_dir = Path(out_dir)
+    parts = ["<!doctype html><html><head><meta charset='utf-8'><title>StrobeNet toolkit benchmark</title>",
+             "<style>body{font-family:sans-serif;margin:2em}table{border-collapse:collapse;margin:1em 0}"
+             "td,th{border:1px solid #ccc;padding:3px 8px;font-size:13px}th{background:#eee}"
+             "img{max-width:100%}figure{display:inline-block;margin:0.5em}</style></head><body>",
+             "<h1>Benchmark leaderboard</h1>", f"<p>Updated {html.escape(board['updated'])}. "
+             f"{html.escape(UNITS_LINE)}</p>"]
+    if not board["entries"]:
+        parts.append("<p>No runs yet.</p>")
+    for index, ((profile, dataset), entries) in enumerate(groups(board).items()):
+        parts.append(f"<h2>Profile <code>{html.escape(profile)}</code>, dataset <code>{html.escape(dataset)}</code></h2>")
+        for title, (header, rows) in tables(entries):
+            parts.append(f"<h3>{html.escape(title)}</h3>" + _html_table(header, rows))
+        for name, caption in _plots(entries, out_dir / "plots", f"group{index}-{profile}-{dataset}"):
+            parts.append(f"<figure><img src='plots/{html.escape(name)}'><figcaption>{html.escape(caption)}"
+                         "</figcaption></figure>")
+    gallery = sorted((out_dir / "gallery").glob("*.png")) if (out_dir / "gallery").is_dir() else []
+    parts.append("<h2>Gallery: reconstructions beside ground truth</h2>")
+    if gallery:
+        parts.extend(f"<figure><img src='gallery/{html.escape(p.name)}' width='480'><figcaption>"
+                     f"{html.escape(p.stem)}</figcaption></figure>" for p in gallery)
+    else:
+        parts.append("<p>No reconstruction images yet (<code>benchmark run --gallery</code> writes them to "
+                     "<code>gallery/</code>).</p>")
+    parts.append("</body></html>")
+    page = out_dir / "index.html"
+    tmp = page.with_name(f".{page.name}.tmp-{os.getpid()}")
+    tmp.write_text("\n".join(parts))
+    os.replace(tmp, page)
+    return page
+
+
+__all__ = ["ReportError", "read_leaderboard", "update_leaderboard", "rebuild_leaderboard", "markdown", "write_html"]

@@ -1,0 +1,135 @@
+"""The paper's numbers (StrobeNet, ICCV 2021, Tables 1-3) and our ratios beside them.
+
+Absolute CD is not comparable (the paper's CD unit cannot be recovered from its code,
+``shared/METHOD.md``); ratios are: method vs baseline, views vs views, ablation vs full.
+Per-category values are from the tables of ``shared/paper/strobenet-iccv2021.tex``; the
+"mean" column is the paper's own (it is not always the mean of its three columns).
+When our runs cover only some categories, the paper's side is the mean of its columns for
+those categories, and the table says so.
+"""
+
+from __future__ import annotations
+
+from benchmark.leaderboard import groups
+
+# (setting, method, ablation, views) -> category -> (CD, IoU %); the paper's CD unit is unknown.
+PAPER: dict[tuple[str, str, str | None, int], dict[str, tuple[float, float]]] = {
+    ("canonical", "occnet-c", None, 1): {"eyeglasses": (5.38, 22.94), "laptop": (1.31, 50.92), "oven": (2.31, 50.46),
+                                         "mean": (2.96, 41.44)},
+    ("canonical", "strobenet", None, 1): {"eyeglasses": (3.72, 24.45), "laptop": (0.83, 60.77), "oven": (1.42, 63.75),
+                                          "mean": (2.55, 49.66)},
+    ("canonical", "occnet-c", None, 2): {"eyeglasses": (4.47, 23.75), "laptop": (1.08, 58.24), "oven": (2.09, 55.01),
+                                         "mean": (2.54, 45.67)},
+    ("canonical", "strobenet", None, 2): {"eyeglasses": (1.59, 31.59), "laptop": (0.77, 64.94), "oven": (1.40, 67.98),
+                                          "mean": (1.25, 54.84)},
+    ("canonical", "occnet-c", None, 4): {"eyeglasses": (5.51, 28.17), "laptop": (1.03, 60.30), "oven": (1.95, 57.19),
+                                         "mean": (2.83, 48.55)},
+    ("canonical", "strobenet", None, 4): {"eyeglasses": (1.78, 32.58), "laptop": (0.73, 65.21), "oven": (1.34, 70.91),
+                                          "mean": (1.28, 56.23)},
+    ("input", "occnet-f", None, 1): {"eyeglasses": (9.65, 19.97), "laptop": (1.42, 52.31), "oven": (5.00, 51.72),
+                                     "mean": (5.36, 41.33)},
+    ("input", "strobenet", None, 1): {"eyeglasses": (4.19, 13.54), "laptop": (1.08, 56.17), "oven": (2.12, 61.32),
+                                      "mean": (2.46, 43.67)},
+    ("input", "occnet-f", None, 2): {"eyeglasses": (8.49, 27.77), "laptop": (1.75, 45.77), "oven": (4.82, 50.25),
+                                     "mean": (5.02, 41.26)},
+    ("input", "strobenet", None, 2): {"eyeglasses": (2.16, 21.26), "laptop": (1.23, 50.71), "oven": (1.95, 60.86),
+                                      "mean": (1.78, 44.28)},
+    ("input", "occnet-f", None, 4): {"eyeglasses": (9.10, 28.20), "laptop": (1.36, 56.98), "oven": (3.13, 52.95),
+                                     "mean": (4.53, 46.04)},
+    ("input", "strobenet", None, 4): {"eyeglasses": (2.00, 31.13), "laptop": (1.06, 57.85), "oven": (1.95, 63.31),
+                                      "mean": (1.67, 50.76)},
+    ("canonical", "strobenet", "no-consistency", 2): {"eyeglasses": (2.09, 29.54), "laptop": (0.83, 60.03),
+                                                      "oven": (1.42, 63.83), "mean": (1.44, 51.13)},
+    ("canonical", "strobenet", "no-local-features", 2): {"eyeglasses": (2.53, 25.94), "laptop": (0.81, 61.66),
+                                                         "oven": (1.38, 65.81), "mean": (1.98, 51.14)},
+}
+PAPER_CATEGORIES = ("eyeglasses", "laptop", "oven")
+
+
+def paper_value(setting: str, method: str, ablation: str | None, views: int,
+                categories: list[str]) -> tuple[float, float] | None:
+    """The paper's (CD, IoU) for these categories (its mean column for all three), or None."""
+    table = PAPER.get((setting, method, ablation, views))
+    if table is None or not categories or any(c not in table for c in categories):
+        return None
+    if set(categories) == set(PAPER_CATEGORIES):
+        return table["mean"]
+    cds, ious = zip(*(table[c] for c in categories), strict=True)
+    return sum(cds) / len(cds), sum(ious) / len(ious)
+
+
+def _ours(entries: list[dict], setting: str, method: str, ablation: str | None, views: int):
+    for e in entries:
+        if (e["setting"], e["method"], e["ablation"], e["eval_views"]) == (setting, method, ablation, views) \
+                and e["train_views"] in (None, views):
+            return e["means"]["cd"], e["means"]["iou"]
+    return None
+
+
+def _ratio(a, b) -> float | None:
+    if a is None or b is None or a[0] is None or b[0] is None or not b[0] or a[1] is None or not b[1]:
+        return None
+    return a[0] / b[0], a[1] / b[1]
+
+
+def comparisons() -> list[tuple[str, str, tuple, tuple, int]]:
+    """(title, setting, numerator (method, ablation, views), denominator, views) of every paper ratio."""
+    rows = []
+    for views in (1, 2, 4):
+        rows.append(("StrobeNet / OccNet-C", "canonical", ("strobenet", None, views), ("occnet-c", None, views), views))
+    for views in (1, 2, 4):
+        rows.append(("StrobeNet / OccNet-F", "input", ("strobenet", None, views), ("occnet-f", None, views), views))
+    for setting, baseline in (("canonical", "occnet-c"), ("input", "occnet-f")):
+        for method in ("strobenet", baseline):
+            for views in (2, 4):
+                rows.append((f"{method} {views} views / 1 view", setting, (method, None, views), (method, None, 1),
+                             views))
+    for ablation in ("no-consistency", "no-local-features"):
+        rows.append((f"StrobeNet {ablation} / full", "canonical", ("strobenet", ablation, 2), ("strobenet", None, 2), 2))
+    return rows
+
+
+def _cell(value: float | None) -> str:
+    return "-" if value is None else f"{value:.3f}"
+
+
+def compare_paper(board: dict) -> str:
+    """Markdown: the paper's ratios and ours, per (profile, dataset) group of the leaderboard."""
+    out = ["Ratios CD(a)/CD(b) and IoU(a)/IoU(b); CD < 1 and IoU > 1 mean a is better. "
+           "'agree' = same side of 1 as the paper (for CD and IoU). Absolute CD is not comparable.", ""]
+    board_groups = groups(board) or {("-", "-"): []}
+    for (profile, dataset), entries in board_groups.items():
+        categories = sorted({c for e in entries for c in e["categories"]})
+        covered = [c for c in categories if c in PAPER_CATEGORIES]
+        scope = "the paper's mean column" if set(covered) == set(PAPER_CATEGORIES) else \
+            f"the paper's columns {', '.join(covered)}" if covered else "no category of the paper"
+        out.append(f"## Profile `{profile}`, dataset `{dataset}` (categories: {', '.join(categories) or 'none'}; "
+                   f"paper side: {scope})\n")
+        out.append("| Comparison | Setting | Views | paper CD ratio | our CD ratio | paper IoU ratio | "
+                   "our IoU ratio | agree |")
+        out.append("|---|---|---|---|---|---|---|---|")
+        for title, setting, (m1, a1, v1), (m2, a2, v2), views in comparisons():
+            paper = _ratio(paper_value(setting, m1, a1, v1, covered), paper_value(setting, m2, a2, v2, covered))
+            ours = _ratio(_ours(entries, setting, m1, a1, v1), _ours(entries, setting, m2, a2, v2))
+            agree = "-"
+            if paper and ours:
+                same = [(p < 1) == (o < 1) for p, o in zip(paper, ours, strict=True)]
+                agree = "yes" if all(same) else "CD only" if same[0] else "IoU only" if same[1] else "no"
+            out.append(f"| {title} | {setting} | {views} | {_cell(paper and paper[0])} | {_cell(ours and ours[0])} | "
+                       f"{_cell(paper and paper[1])} | {_cell(ours and ours[1])} | {agree} |")
+        floor = [e for e in entries if e["method"] == "mean-shape"]
+        if floor and any(e["method"] != "mean-shape" for e in entries):
+            out.append("\nAgainst the mean-shape floor (no paper counterpart; every method must be below 1 in CD "
+                       "and above 1 in IoU):\n")
+            out.append("| Method | Setting | Views | CD / mean-shape | IoU / mean-shape |")
+            out.append("|---|---|---|---|---|")
+            for e in entries:
+                if e["method"] == "mean-shape":
+                    continue
+                base = next((f for f in floor if f["setting"] == e["setting"]), None)
+                r = _ratio((e["means"]["cd"], e["means"]["iou"]), base and (base["means"]["cd"], base["means"]["iou"]))
+                label = e["method"] + (f" ({e['ablation']})" if e["ablation"] else "")
+                out.append(f"| {label} | {e['setting']} | {e['eval_views']} | {_cell(r and r[0])} | "
+                           f"{_cell(r and r[1])} |")
+        out.append("")
+    return "\n".join(out)

@@ -1,0 +1,123 @@
+"""``benchmark suite``: the paper's experiments as one resumable plan of ``benchmark run`` calls.
+
+- Table 1 (canonical articulation): StrobeNet vs OccNet-C at 1, 2 and 4 training views.
+- Table 2 (input articulation): StrobeNet vs OccNet-F at 1, 2 and 4 views.
+- Table 3 (ablations at 2 views): no consistency loss, no local features.
+- View scaling: StrobeNet trained on 2 views, evaluated on 1..6 (reuses the Table 1 fit).
+- The ``mean-shape`` floor, once per setting.
+
+Each entry is a :class:`benchmark.harness.RunConfig`; finished fits are reused by the
+harness, and finished entries are recorded in ``REPORTS/suite-<profile>.json`` so a killed
+suite picks up at the first unfinished entry when the same command runs again.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+
+from benchmark.harness import RunConfig, run_benchmark
+
+PAPER_VIEWS = (1, 2, 4)
+SCALING_EVAL_VIEWS = (1, 2, 3, 4, 5, 6)
+ABLATIONS = ("no-consistency", "no-local-features")
+
+#: Minutes per fit on the 2-core development machine, by (profile, method family); eval per
+#: entry. Sized from the profiles' step counts and the measured step times (see the
+#: methods' README files); used only by ``--dry-run``.
+FIT_MINUTES = {"smoke": {"strobenet": 0.3, "occnet": 0.2, "mean-shape": 0.1},
+               "cpu": {"strobenet": 30.0, "occnet": 20.0, "mean-shape": 0.3},
+               "paper": {"strobenet": 3000.0, "occnet": 1500.0, "mean-shape": 2.0}}
+EVAL_MINUTES = {"smoke": 0.2, "cpu": 2.0, "paper": 30.0}
+
+
+@dataclass(frozen=True)
+class SuiteEntry:
+    table: str
+    config: RunConfig
+    fits: bool  # False when the fit is shared with an earlier entry
+
+    @property
+    def key(self) -> str:
+        text = json.dumps(asdict(self.config), sort_keys=True, default=str)
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+    def describe(self) -> str:
+        c = self.config
+        views = f"{c.views} view(s)" if c.views else "no views"
+        ablation = f", {c.ablation}" if c.ablation else ""
+        evals = ",".join(str(v) for v in (c.eval_views or (c.views or 1,)))
+        return f"{self.table:<12} {c.method:<11} {c.setting:<9} train {views}{ablation}; eval {evals}"
+
+
+def plan_suite(base: RunConfig) -> list[SuiteEntry]:
+    """The paper's experiments for ``base``'s profile, categories and data."""
+    entries = []
+    for setting, baseline in (("canonical", "occnet-c"), ("input", "occnet-f")):
+        table = "table1" if setting == "canonical" else "table2"
+        entries.append(SuiteEntry(table, replace(base, method="mean-shape", setting=setting, views=None,
+                                                 eval_views=(1,)), True))
+        for views in PAPER_VIEWS:
+            entries.append(SuiteEntry(table, replace(base, method="strobenet", setting=setting, views=views,
+                                                     eval_views=(views,)), setting == "canonical"))
+            entries.append(SuiteEntry(table, replace(base, method=baseline, setting=setting, views=views,
+                                                     eval_views=(views,)), True))
+    for ablation in ABLATIONS:
+        entries.append(SuiteEntry("table3", replace(base, method="strobenet", setting="canonical", views=2,
+                                                    eval_views=(2,), ablation=ablation), True))
+    entries.append(SuiteEntry("scaling", replace(base, method="strobenet", setting="canonical", views=2,
+                                                 eval_views=SCALING_EVAL_VIEWS), False))
+    return entries
+
+
+def estimate_minutes(entries: list[SuiteEntry], profile: str, categories: int) -> float:
+    fits = FIT_MINUTES.get(profile, FIT_MINUTES["cpu"])
+    total = 0.0
+    for entry in entries:
+        family = "occnet" if entry.config.method.startswith("occnet") else entry.config.method
+        if entry.fits:
+            total += fits.get(family, 0.0) * categories
+        total += EVAL_MINUTES.get(profile, 2.0) * categories * len(entry.config.eval_views or (1,))
+    return total
+
+
+def _state_path(base: RunConfig) -> Path:
+    return Path(base.reports_dir) / f"suite-{base.profile}.json"
+
+
+def load_state(base: RunConfig) -> dict:
+    path = _state_path(base)
+    if not path.exists():
+        return {"done": {}}
+    try:
+        return json.loads(path.read_text())
+    except json.JSONDecodeError as error:
+        raise ValueError(f"{path}: corrupted suite state ({error}); delete it to start the suite again") from error
+
+
+def run_suite(base: RunConfig, log: Callable[[str], None] = print) -> list[tuple[SuiteEntry, str]]:
+    """Run every unfinished entry in order; returns (entry, "done" | "skipped" | error text)."""
+    state = load_state(base)
+    results = []
+    for entry in plan_suite(base):
+        if entry.key in state["done"]:
+            results.append((entry, "skipped"))
+            continue
+        log(f"suite: {entry.describe()}")
+        try:
+            run_benchmark(entry.config, log=log)
+        except NotImplementedError as error:  # a method without that option (e.g. an ablation)
+            results.append((entry, f"unavailable: {error}"))
+            continue
+        state["done"][entry.key] = entry.describe()
+        path = _state_path(base)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+        tmp.write_text(json.dumps(state, indent=2) + "\n")
+        os.replace(tmp, path)
+        results.append((entry, "done"))
+    return results

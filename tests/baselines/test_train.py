@@ -1,0 +1,74 @@
+"""``python -m baselines.train`` / ``baselines.cli train``: end to end on CPU, profiles, errors."""
+
+import csv
+import json
+
+import pytest
+from click.testing import CliRunner
+
+from baselines.cli import main
+from baselines.train import OccNetProfile
+from datagen.reader import open_dataset
+from strobenet.training import load_checkpoint
+
+
+def test_smoke_training_writes_a_resumable_checkpoint_with_its_provenance(smoke_run):
+    data, out = smoke_run
+    state = load_checkpoint(out / "checkpoint.pt")
+    config = state["config"]
+    assert state["step"] == 3 and config == json.loads((out / "config.json").read_text())
+    assert config["method"] == "occnet-f" and config["model"]["num_views"] == 2
+    assert config["profile"]["name"] == "smoke" and config["profile"]["points"] == 256
+    dataset = open_dataset(data)
+    assert config["data"]["config_hash"] == dataset.config_hash
+    assert config["volume"] == [v.tolist() for v in dataset.volume("laptop", posed=True)]
+    rows = list(csv.DictReader(open(out / "losses.csv")))
+    assert [int(r["step"]) for r in rows] == [1, 2, 3] and {"loss", "accuracy", "iou"} <= set(rows[0])
+    assert (out / "losses.png").exists()
+
+
+def _train(data, out, *extra):
+    return CliRunner().invoke(main, ["train", "--method", "occnet-f", "--data", str(data), "--category", "laptop",
+                                     "--views", "2", "--profile", "smoke", "--out", str(out), "--no-progress", *extra])
+
+
+def test_an_existing_run_needs_resume(smoke_run):
+    data, out = smoke_run
+    result = _train(data, out)
+    assert result.exit_code == 2 and "pass --resume" in result.output
+    result = _train(data, out, "--resume")
+    assert result.exit_code == 0, result.output
+    assert "3 steps" in result.output
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--profile", "nope"], "Unknown occnet profile 'nope'. Valid values are: cpu, paper, smoke"),
+    (["--category", "oven"], "Unknown category 'oven'"),
+    (["--views", "5"], "num_views=5 > 4 images"),
+    (["--method", "occnet-x"], "'occnet-x' is not one of 'occnet-c', 'occnet-f'"),
+])
+def test_bad_input_gets_one_line_and_exit_2(tiny_laptops, tmp_path, args, message):
+    base = {"--method": "occnet-c", "--category": "laptop", "--views": "2", "--profile": "smoke"}
+    base.update(dict(zip(args[::2], args[1::2], strict=True)))
+    argv = ["train", "--data", str(tiny_laptops), "--out", str(tmp_path / "run"), "--no-progress"]
+    for key, value in base.items():
+        argv += [key, value]
+    result = CliRunner().invoke(main, argv)
+    assert result.exit_code == 2
+    assert message in result.output
+
+
+def test_the_shipped_profiles_load():
+    profiles = {name: OccNetProfile.load(name) for name in ("smoke", "cpu", "paper")}
+    assert profiles["paper"].points == 2048 and profiles["paper"].batch_size == 64
+    assert profiles["paper"].mesh_resolution == 128 and profiles["paper"].image_size == (240, 320)
+    assert profiles["cpu"].points == 2048 and profiles["cpu"].lr == 1e-4
+    assert all(p.mode == "stroboscope" for p in profiles.values())
+
+
+def test_a_profile_with_an_unknown_field_is_refused(tmp_path, monkeypatch):
+    (tmp_path / "profiles" / "occnet").mkdir(parents=True)
+    (tmp_path / "profiles" / "occnet" / "typo.toml").write_text("steps = 3\nbatch = 2\n")
+    monkeypatch.setenv("STROBENET_MANIFESTS", str(tmp_path))
+    with pytest.raises(ValueError, match=r"occnet profile 'typo': unknown field\(s\) \['batch'\]"):
+        OccNetProfile.load("typo")

@@ -1,0 +1,130 @@
+"""The ``benchmark`` command line: exit codes and messages (click's CliRunner)."""
+
+import json
+import sys
+
+import pytest
+from click.testing import CliRunner
+
+from benchmark.cli import main
+from tests.datagen.fake_dataset import truncate
+
+
+def invoke(*args):
+    return CliRunner().invoke(main, [str(a) for a in args])
+
+
+def run_args(tmp_path, data, *extra):
+    return ("run", "--method", "mean-shape", "--data", data, "--profile", "smoke", "--reports", tmp_path / "reports",
+            "--runs", tmp_path / "runs", "--set", "resolution=16", *extra)
+
+
+def test_list_shows_methods_settings_and_profiles(monkeypatch):
+    monkeypatch.setitem(sys.modules, "strobenet.train", None)
+    result = invoke("list")
+    assert result.exit_code == 0, result.output
+    assert "mean-shape   ready" in result.output
+    assert "strobenet    not available: method 'strobenet' is not available yet: cannot import strobenet.train" \
+        in result.output
+    assert "settings: canonical, input" in result.output
+    for profile in ("smoke", "cpu", "paper"):
+        assert f"  {profile} " in result.output
+
+
+def test_run_writes_a_report_and_the_leaderboard(tmp_path, fake_data):
+    result = invoke(*run_args(tmp_path, fake_data, "--category", "laptop", "--eval-views", "1,2"))
+    assert result.exit_code == 0, result.output
+    assert "mean-shape canonical 1 view(s), profile smoke" in result.output
+    assert "laptop" in result.output and "n=2 (0 failed)" in result.output
+    reports = sorted((tmp_path / "reports" / "runs").glob("*.json"))
+    assert len(reports) == 2
+    board = json.loads((tmp_path / "reports" / "leaderboard.json").read_text())
+    assert sorted(e["eval_views"] for e in board["entries"]) == [1, 2]
+    again = invoke(*run_args(tmp_path, fake_data, "--category", "laptop"))
+    assert again.exit_code == 0 and "(reused)" in again.output
+
+    shown = invoke("report", reports[0])
+    assert shown.exit_code == 0 and "valid (complete)" in shown.output
+    table = invoke("leaderboard", "--reports", tmp_path / "reports")
+    assert table.exit_code == 0, table.output
+    assert "### Table 1: articulation-canonicalised shape" in table.output
+    assert (tmp_path / "reports" / "index.html").exists()
+    rebuilt = invoke("leaderboard", "--reports", tmp_path / "reports", "--rebuild", "--no-html")
+    assert rebuilt.exit_code == 0 and "mean-shape" in rebuilt.output
+    ratios = invoke("compare-paper", "--reports", tmp_path / "reports")
+    assert ratios.exit_code == 0 and "StrobeNet / OccNet-C" in ratios.output
+
+
+def test_run_with_the_input_setting_and_a_gallery(tmp_path, rendered_data):
+    result = invoke(*run_args(tmp_path, rendered_data, "--category", "laptop", "--setting", "input", "--gallery"))
+    assert result.exit_code == 0, result.output
+    assert "mean-shape input 1 view(s)" in result.output
+    (png,) = (tmp_path / "reports" / "gallery").glob("*-laptop.png")
+    assert png.stat().st_size > 1000
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (("--method", "nerf"), "Unknown method 'nerf'. Valid values are: mean-shape, occnet-c, occnet-f, strobenet"),
+    (("--method", "mean-shape", "--setting", "posed"), "Unknown setting 'posed'. Valid values are: canonical, input"),
+    (("--method", "mean-shape", "--profile", "huge"), "Unknown profile 'huge'. Valid values are: cpu, paper, smoke"),
+    (("--method", "mean-shape", "--eval-views", "0,2"), "expected comma-separated view counts >= 1"),
+    (("--method", "mean-shape", "--set", "resolution"), "expected FIELD=VALUE"),
+])
+def test_bad_options_exit_2_with_the_valid_values(tmp_path, args, message):
+    result = invoke("run", *args, "--data", tmp_path)
+    assert result.exit_code == 2
+    assert message in result.output
+
+
+def test_unknown_category_lists_the_dataset_categories(tmp_path, fake_data):
+    result = invoke(*run_args(tmp_path, fake_data, "--category", "sofa"))
+    assert result.exit_code == 2
+    assert "Unknown category 'sofa'. Valid values are: all, laptop, drawer" in result.output
+
+
+def test_method_specific_refusals_exit_2(tmp_path, fake_data):
+    result = invoke("run", "--method", "occnet-c", "--views", "1", "--setting", "input", "--data", fake_data)
+    assert result.exit_code == 2 and "Valid values are: canonical" in result.output
+    result = invoke("run", "--method", "strobenet", "--data", fake_data)
+    assert result.exit_code == 2 and "--views is required for method 'strobenet'" in result.output
+
+
+def test_an_unavailable_method_says_so(tmp_path, fake_data, monkeypatch):
+    monkeypatch.setitem(sys.modules, "strobenet.train", None)
+    result = invoke("run", "--method", "strobenet", "--views", "2", "--data", fake_data, "--profile", "smoke",
+                    "--reports", tmp_path / "reports", "--runs", tmp_path / "runs")
+    assert result.exit_code == 1
+    assert "method 'strobenet' is not available yet: cannot import strobenet.train" in result.output
+    assert "Traceback" not in result.output
+
+
+def test_missing_or_corrupt_data_is_a_clear_error(tmp_path, fake_data):
+    result = invoke(*run_args(tmp_path, tmp_path / "nowhere"))
+    assert result.exit_code == 2 and "not a folder" in result.output
+    (fake_data / "manifest.json").write_text("{")
+    result = invoke(*run_args(tmp_path, fake_data))
+    assert result.exit_code == 2 and "corrupt manifest, not valid JSON" in result.output
+
+
+def test_a_truncated_shard_is_caught_before_anything_runs(tmp_path, fake_data):
+    truncate(fake_data / "laptop" / "train" / "shard-00000.h5")
+    result = invoke(*run_args(tmp_path, fake_data, "--category", "laptop"))
+    assert result.exit_code == 2
+    assert "bytes, the manifest says" in result.output and "datagen verify" in result.output
+    assert not (tmp_path / "runs").exists()
+
+
+def test_a_corrupt_report_or_leaderboard_is_a_clear_error(tmp_path):
+    bad = tmp_path / "report.json"
+    bad.write_text('{"schema_version": "1.0"')
+    result = invoke("report", bad)
+    assert result.exit_code == 2 and "corrupt report, not valid JSON" in result.output
+    bad.write_text('{"schema_version": "1.0"}')
+    result = invoke("report", bad)
+    assert result.exit_code == 2 and "does not match run_report.schema.json" in result.output
+    result = invoke("leaderboard", "--reports", tmp_path)
+    assert result.exit_code == 2 and "no leaderboard yet" in result.output
+    (tmp_path / "leaderboard.json").write_text("[")
+    for command in ("leaderboard", "compare-paper"):
+        result = invoke(command, "--reports", tmp_path)
+        assert result.exit_code == 2 and "corrupt leaderboard" in result.output

@@ -1,0 +1,159 @@
+"""``run_benchmark`` end to end on tiny datasets: fit, reuse, evaluate, report, rank; and its refusals."""
+
+import json
+
+import pytest
+
+from benchmark.harness import FIT_RECORD, RunConfig, run_benchmark
+from benchmark.leaderboard import read_leaderboard
+from benchmark.report import ReportError, read_report
+from datagen.reader import DatasetError
+from tests.benchmark.test_methods import install_fake_package
+from tests.datagen.fake_dataset import flip_byte, write_fake_dataset
+
+
+def config(tmp_path, data, **fields) -> RunConfig:
+    base = dict(method="mean-shape", profile="smoke", data=data, runs_dir=tmp_path / "runs",
+                reports_dir=tmp_path / "reports", method_options={"resolution": 24})
+    base.update(fields)
+    return RunConfig(**base)
+
+
+def test_mean_shape_end_to_end_on_a_real_render(tmp_path, rendered_data):
+    lines = []
+    outcome = run_benchmark(config(tmp_path, rendered_data, categories=("laptop", "eyeglasses")), log=lines.append)
+    ((views, path, report),) = outcome.reports
+    assert views == 1 and path.exists() and read_report(path) == report
+    assert set(report["categories"]) == {"laptop", "eyeglasses"}
+    for stats in report["categories"].values():
+        assert stats["iou"]["n"] == 2  # smoke: at most 4 samples; here 1 test instance x 2 poses
+        assert 0 <= stats["iou"]["mean"] <= 100
+    assert report["train_views"] is None and report["method"]["config"] == {"resolution": 24, "level": 0.5}
+    assert len(report["samples"]) == 4 and report["status"] == "complete"
+    board = read_leaderboard(outcome.leaderboard)
+    assert [e["method"] for e in board["entries"]] == ["mean-shape"]
+    assert outcome.outcomes == ["added"]
+    assert any("fitting into" in line for line in lines)
+
+
+def test_a_finished_fit_is_reused_and_scores_are_reproducible(tmp_path, fake_data):
+    first = run_benchmark(config(tmp_path, fake_data, categories=("laptop",)), log=lambda s: None)
+    lines = []
+    second = run_benchmark(config(tmp_path, fake_data, categories=("laptop",)), log=lines.append)
+    assert any("reusing the fit" in line for line in lines)
+    a, b = first.reports[0][2], second.reports[0][2]
+    assert b["train_reused"] and not a["train_reused"]
+    assert a["samples"] == [dict(s, seconds=s2["seconds"]) for s, s2 in zip(b["samples"], a["samples"], strict=True)]
+
+
+def test_the_mean_of_the_same_shape_scores_high(tmp_path):
+    # train_00000 and test_00000 of the fake dataset are the same geometry.
+    root = write_fake_dataset(tmp_path / "fake", train=1, test=1, poses=2, views=1)
+    outcome = run_benchmark(config(tmp_path, root, method_options={"resolution": 48}), log=lambda s: None)
+    stats = outcome.reports[0][2]["categories"]["laptop"]
+    assert stats["iou"]["mean"] > 85 and stats["cd"]["mean"] < 1.0 and stats["iou"]["failures"] == 0
+
+
+def test_a_fit_record_of_another_config_is_refused(tmp_path, fake_data):
+    run_benchmark(config(tmp_path, fake_data, categories=("laptop",)), log=lambda s: None)
+    (record,) = (tmp_path / "runs").rglob(FIT_RECORD)
+    data = json.loads(record.read_text())
+    data["fit"]["seed"] = 99
+    record.write_text(json.dumps(data))
+    with pytest.raises(ValueError, match="a fit of another config is stored here"):
+        run_benchmark(config(tmp_path, fake_data, categories=("laptop",)), log=lambda s: None)
+    record.write_text("{not json")
+    with pytest.raises(ReportError, match="corrupt fit record.*delete"):
+        run_benchmark(config(tmp_path, fake_data, categories=("laptop",)), log=lambda s: None)
+
+
+def test_bad_data_is_refused_with_a_clear_error(tmp_path, fake_data):
+    with pytest.raises(DatasetError, match="not a folder"):
+        run_benchmark(config(tmp_path, tmp_path / "nowhere"), log=lambda s: None)
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(DatasetError, match="manifest.json: not found"):
+        run_benchmark(config(tmp_path, tmp_path / "empty"), log=lambda s: None)
+    flip_byte(fake_data / "laptop/test/shard-00000.h5")
+    with pytest.raises(DatasetError, match="sha256 differs from the manifest"):
+        run_benchmark(config(tmp_path, fake_data, categories=("laptop",)), log=lambda s: None)
+    # the other category's shards are not needed, so not checked
+    run_benchmark(config(tmp_path, fake_data, categories=("drawer",)), log=lambda s: None)
+
+
+@pytest.mark.parametrize(("fields", "message"), [
+    ({"categories": ("sofa",)}, "Unknown category 'sofa'. Valid values are: all, laptop, drawer"),
+    ({"setting": "posed"}, "Unknown setting 'posed' for method 'mean-shape'. Valid values are: canonical, input"),
+    ({"method": "occnet-c", "setting": "input", "views": 1},
+     "Unknown setting 'input' for method 'occnet-c'. Valid values are: canonical"),
+    ({"ablation": "no-consistency"}, "Unknown ablation 'no-consistency' for method 'mean-shape'"),
+    ({"method": "strobenet"}, "--views is required for method 'strobenet'"),
+    ({"profile": "huge"}, "Unknown profile 'huge'. Valid values are: cpu, paper, smoke"),
+    ({"method_options": {"grid": 2}}, "Unknown option"),
+])
+def test_bad_options_list_the_valid_values(tmp_path, fake_data, fields, message):
+    with pytest.raises(ValueError, match=message):
+        run_benchmark(config(tmp_path, fake_data, **fields), log=lambda s: None)
+
+
+def test_a_package_method_runs_through_the_same_harness(tmp_path, fake_data, monkeypatch):
+    package = install_fake_package(monkeypatch, "strobenet")
+    outcome = run_benchmark(config(tmp_path, fake_data, method="strobenet", views=2, eval_views=(1, 2),
+                                   categories=("laptop",), method_options={}), log=lambda s: None)
+    assert [q for q, _, _ in outcome.reports] == [1, 2]
+    assert all(r["status"] == "complete" and r["train_views"] == 2 for _, _, r in outcome.reports)
+    assert {len(views) for views in package.calls} == {1, 2}  # Q views per sample
+    assert len(package.trained) == 1 and outcome.outcomes == ["added", "added"]
+
+
+def test_a_fixed_view_count_method_reports_other_counts_as_unsupported(tmp_path, fake_data, monkeypatch):
+    install_fake_package(monkeypatch, "baselines", num_views=2)
+    outcome = run_benchmark(config(tmp_path, fake_data, method="occnet-c", views=2, eval_views=(1, 2),
+                                   categories=("laptop",), method_options={}), log=lambda s: None)
+    statuses = {q: r["status"] for q, _, r in outcome.reports}
+    assert statuses == {1: "unsupported", 2: "complete"}
+    unsupported = outcome.reports[0][2]
+    assert "cannot take 1 view(s)" in unsupported["note"] and read_report(outcome.reports[0][1])["samples"] == []
+    assert [e["eval_views"] for e in read_leaderboard(outcome.leaderboard)["entries"]] == [2]
+
+
+def test_without_data_the_profile_dataset_is_rendered_once(tmp_path):
+    lines = []
+    first = run_benchmark(config(tmp_path, None, categories=("laptop",), data_cache=tmp_path / "cache"),
+                          log=lines.append)
+    assert any("rendering the smoke profile's dataset of laptop" in line for line in lines)
+    (folder,) = (tmp_path / "cache").iterdir()
+    assert folder.name.startswith("smoke-") and (folder / "manifest.json").exists()
+    lines.clear()
+    second = run_benchmark(config(tmp_path, None, categories=("laptop",), data_cache=tmp_path / "cache"),
+                           log=lines.append)
+    assert not any("rendering" in line for line in lines)
+    assert first.reports[0][2]["dataset"] == second.reports[0][2]["dataset"]
+    with pytest.raises(ValueError, match="Unknown category 'sofa'. Valid values are: all, "):
+        run_benchmark(config(tmp_path, None, categories=("sofa",), data_cache=tmp_path / "cache"), log=lines.append)
+
+
+def _real_package_ready(name: str) -> str | None:
+    """Why the real package's ``smoke`` run cannot be tried here, or None."""
+    from benchmark.methods import get_method
+    from datagen.categories import manifests_dir
+
+    ok, why = get_method(name).available()
+    if not ok:
+        return why
+    folder = {"strobenet": "strobenet"}.get(name, "occnet")
+    if not (manifests_dir() / "profiles" / folder / "smoke.toml").exists():
+        return f"no manifests/profiles/{folder}/smoke.toml yet"
+    return None
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("name", "setting"), [("strobenet", "canonical"), ("occnet-c", "canonical"),
+                                               ("occnet-f", "input")])
+def test_the_real_package_runs_end_to_end_on_its_smoke_profile(tmp_path, rendered_data, name, setting):
+    why = _real_package_ready(name)
+    if why:
+        pytest.skip(why)
+    outcome = run_benchmark(config(tmp_path, rendered_data, method=name, views=1, setting=setting,
+                                   categories=("laptop",), method_options={}), log=lambda s: None)
+    ((_, _, report),) = outcome.reports
+    assert report["status"] == "complete" and report["categories"]["laptop"]["iou"]["n"] == 2

@@ -1,0 +1,140 @@
+"""The leaderboard: best run per key, safe under concurrent writers, Markdown and HTML."""
+
+import json
+import multiprocessing
+
+import pytest
+
+from benchmark.leaderboard import (
+    is_better,
+    markdown,
+    merge_entry,
+    read_leaderboard,
+    update_leaderboard,
+    write_html,
+)
+from benchmark.report import ReportError
+
+
+def make_report(method="strobenet", views=2, iou=50.0, cd=1.0, setting="canonical", ablation=None,
+                categories=("laptop",), date="2026-01-01T00:00:00Z", train_views="same", run_id="r"):
+    stat = {"n": 5, "failures": 0}
+    return {
+        "status": "complete", "run_id": run_id, "date": date, "code_version": "unknown", "setting": setting,
+        "method": {"name": method, "ablation": ablation, "config": {}, "config_hash": "0" * 16},
+        "train_views": views if train_views == "same" else train_views, "eval_views": views,
+        "profile": {"name": "cpu"}, "dataset": {"manifest_sha256": "ab" * 32},
+        "categories": {c: {"cd": {"mean": cd, "std": 0.1, **stat}, "cd_l1": {"mean": cd / 10, "std": 0.0, **stat},
+                           "iou": {"mean": iou, "std": 2.0, **stat}} for c in categories},
+        "means": {"cd": cd, "cd_l1": cd / 10, "iou": iou}, "wall_time_s": {"train": 1.0, "eval": 2.0},
+    }
+
+
+def test_the_best_run_per_key_is_kept(tmp_path):
+    board = tmp_path / "leaderboard.json"
+    assert update_leaderboard(board, make_report(iou=50), tmp_path / "a.json") == "added"
+    assert update_leaderboard(board, make_report(iou=40), tmp_path / "b.json") == "kept"
+    assert update_leaderboard(board, make_report(iou=60, run_id="best"), tmp_path / "c.json") == "replaced"
+    assert update_leaderboard(board, make_report(iou=10, views=4), tmp_path / "d.json") == "added"
+    assert update_leaderboard(board, make_report(iou=10, ablation="no-consistency"), tmp_path / "e.json") == "added"
+    entries = read_leaderboard(board)["entries"]
+    assert len(entries) == 3 and entries[0]["run_id"] == "best" and entries[0]["report"] == "c.json"
+
+
+def test_ties_go_to_the_lower_cd_then_the_newer_run():
+    old = {"means": {"iou": 50.0, "cd": 2.0}, "date": "2026-01-01"}
+    assert is_better({"means": {"iou": 50.0, "cd": 1.0}, "date": "2025-01-01"}, old)
+    assert is_better({"means": {"iou": 50.0, "cd": 2.0}, "date": "2026-02-01"}, old)
+    assert not is_better({"means": {"iou": None, "cd": None}, "date": "2027-01-01"}, old)
+
+
+def _writer(board: str, method: str, count: int, barrier) -> None:
+    from pathlib import Path
+
+    barrier.wait()
+    for k in range(count):
+        update_leaderboard(Path(board), make_report(method=method, views=k + 1, run_id=f"{method}-{k}"),
+                           Path(board).parent / f"{method}-{k}.json")
+
+
+def test_two_processes_updating_at_once_keep_every_entry(tmp_path):
+    board = tmp_path / "leaderboard.json"
+    context = multiprocessing.get_context("spawn")
+    barrier = context.Barrier(2)
+    writers = [context.Process(target=_writer, args=(str(board), name, 15, barrier)) for name in ("m1", "m2")]
+    for w in writers:
+        w.start()
+    for w in writers:
+        w.join(120)
+        assert w.exitcode == 0
+    entries = read_leaderboard(board)["entries"]
+    assert sorted(e["run_id"] for e in entries) == sorted(f"m{i}-{k}" for i in (1, 2) for k in range(15))
+
+
+def test_a_corrupt_leaderboard_is_an_error_and_left_alone(tmp_path):
+    board = tmp_path / "leaderboard.json"
+    board.write_text('{"entries": [')
+    with pytest.raises(ReportError, match="corrupt leaderboard, not valid JSON"):
+        update_leaderboard(board, make_report(), tmp_path / "a.json")
+    assert board.read_text() == '{"entries": ['
+    board.write_text(json.dumps({"schema_version": "1.0", "updated": "x", "entries": [{"method": 3}]}))
+    with pytest.raises(ReportError, match="does not match leaderboard.schema.json at 'entries/0'"):
+        read_leaderboard(board)
+
+
+def test_an_unsupported_run_never_reaches_the_leaderboard(tmp_path):
+    report = make_report()
+    report["status"] = "unsupported"
+    with pytest.raises(ValueError, match="only complete runs"):
+        update_leaderboard(tmp_path / "leaderboard.json", report, tmp_path / "a.json")
+
+
+def _board(tmp_path):
+    path = tmp_path / "leaderboard.json"
+    for method, views, iou, cd in (("occnet-c", 1, 50.9, 1.31), ("strobenet", 1, 60.8, 0.83),
+                                   ("occnet-c", 2, 58.2, 1.08), ("strobenet", 2, 64.9, 0.77),
+                                   ("mean-shape", 1, 20.0, 5.0)):
+        update_leaderboard(path, make_report(method, views, iou, cd, train_views=None if method == "mean-shape"
+                                             else "same"), tmp_path / f"{method}{views}.json")
+    update_leaderboard(path, make_report("strobenet", 2, 60.0, 0.83, ablation="no-consistency"), tmp_path / "ab.json")
+    r = make_report("strobenet", 4, 66.0, 0.7, train_views=2)
+    update_leaderboard(path, r, tmp_path / "scale.json")
+    update_leaderboard(path, make_report("strobenet", 2, 50.0, 1.2, setting="input"), tmp_path / "in.json")
+    return read_leaderboard(path)
+
+
+def test_markdown_tables_follow_the_paper(tmp_path):
+    text = markdown(_board(tmp_path))
+    assert "### Table 1: articulation-canonicalised shape" in text
+    assert "| Views | Method | laptop CD | laptop IoU | mean CD | mean IoU | n (failed) |" in text
+    assert "| 1 | mean-shape | 5.00 ± 0.10 | 20.00 ± 2.00 | 5.00 | 20.00 | 5 (0) |" in text
+    assert "### Table 2: shape in the input (first view's) articulation" in text
+    assert "| 2 | strobenet (no-consistency) |" in text and "| 2 | strobenet (full) |" in text
+    assert "| strobenet | canonical | 2 | 0.77 / 64.90 | 0.70 / 66.00 |" in text
+    lines = text.splitlines()
+    table1 = lines.index("### Table 1: articulation-canonicalised shape")
+    order = [line.split(" | ")[1] for line in lines[table1 + 4:table1 + 9]]
+    assert order == ["mean-shape", "occnet-c", "strobenet", "occnet-c", "strobenet"]
+
+
+def test_the_html_page_has_tables_plots_and_a_gallery(tmp_path):
+    board = _board(tmp_path)
+    (tmp_path / "gallery").mkdir()
+    (tmp_path / "gallery" / "run-laptop.png").write_bytes(b"\x89PNG")
+    page = write_html(board, tmp_path)
+    text = page.read_text()
+    assert "<table>" in text and "gallery/run-laptop.png" in text
+    plots = sorted(p.name for p in (tmp_path / "plots").glob("*.png"))
+    assert any(p.endswith("canonical-views.png") for p in plots) and any(p.endswith("input-categories.png")
+                                                                         for p in plots)
+    assert all((tmp_path / "plots" / p).stat().st_size > 1000 for p in plots)
+
+
+def test_merge_entry_outcomes():
+    board = {"entries": []}
+    from benchmark.leaderboard import entry_from_report
+
+    entry = entry_from_report(make_report(), "x.json", ".")
+    assert merge_entry(board, entry) == "added"
+    assert merge_entry(board, dict(entry)) == "kept"  # not better: the first stays
+    assert merge_entry(board, dict(entry, date="2027-01-01T00:00:00Z")) == "replaced"  # a tie goes to the newer

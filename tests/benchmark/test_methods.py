@@ -1,0 +1,270 @@
+"""The method registry, the mean-shape floor, and the package adapters (with stand-in packages)."""
+
+import sys
+import types
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+
+from benchmark.adapters import PackageAdapter
+from benchmark.mean_shape import FIT_FILE, MeanShape, MeanShapeConfig
+from benchmark.methods import (
+    Method,
+    MethodUnavailableError,
+    Prediction,
+    TrainData,
+    get_method,
+    method_names,
+    register_method,
+    unregister_method,
+)
+from benchmark.metrics.iou import iou
+from datagen.reader import open_dataset
+from tests.datagen.fake_dataset import write_fake_dataset
+
+
+def test_the_builtin_methods_are_registered():
+    assert method_names() == ["mean-shape", "occnet-c", "occnet-f", "strobenet"]
+    assert get_method("mean-shape") is MeanShape
+    assert get_method("occnet-c").settings == ("canonical",)
+    assert get_method("occnet-f").settings == ("input",)
+    assert get_method("strobenet").ablations == ("no-consistency", "no-local-features")
+
+
+def test_an_unknown_method_lists_the_valid_ones():
+    with pytest.raises(ValueError, match="Unknown method 'nerf'. Valid values are: mean-shape, occnet-c, occnet-f, "
+                                         "strobenet"):
+        get_method("nerf")
+
+
+def test_a_duplicate_name_raises():
+    with pytest.raises(ValueError, match="already registered as 'mean-shape'"):
+        @register_method("mean-shape")
+        class Again(MeanShape):
+            pass
+    assert get_method("mean-shape") is MeanShape
+    with pytest.raises(TypeError, match="expects a Method subclass"):
+        register_method("thing")(object)
+
+
+def test_registering_a_method_makes_it_available():
+    @register_method("test-constant")
+    class Constant(Method):
+        uses_images = False
+
+        def fit(self, train_data, config, out_dir):
+            pass
+
+        def predict(self, views):
+            return Prediction()
+
+    try:
+        assert get_method("test-constant") is Constant and Constant.name == "test-constant"
+        assert Constant().predict([]).empty
+    finally:
+        unregister_method("test-constant")
+    assert "test-constant" not in method_names()
+
+
+def test_prediction_checks_its_fields():
+    with pytest.raises(ValueError, match="trimesh.Trimesh or None, got ndarray"):
+        Prediction(mesh=np.zeros((3, 3)))
+    with pytest.raises(ValueError, match="must be a callable"):
+        Prediction(occupancy=5)
+    assert Prediction(mesh=trimesh.Trimesh()).empty
+    assert not Prediction(occupancy=lambda p: np.zeros(len(p), bool)).empty
+
+
+def test_unknown_method_options_list_the_valid_ones():
+    with pytest.raises(ValueError, match="Unknown option.* grid for method 'mean-shape'. Valid values are: "
+                                         "resolution, level"):
+        MeanShape().make_config("smoke", {"grid": 3})
+    with pytest.raises(ValueError, match="resolution must be an integer >= 2"):
+        MeanShape().make_config("smoke", {"resolution": 1})
+
+
+# ------------------------------------------------------------------ mean-shape
+def test_the_mean_of_one_shape_is_that_shape(tmp_path):
+    # Fake instances with the same index share their geometry: train_00000 is test_00000.
+    root = write_fake_dataset(tmp_path / "fake", train=1, test=1, poses=1, views=1)
+    dataset = open_dataset(root)
+    method = MeanShape()
+    config = MeanShapeConfig(resolution=48)
+    method.fit(TrainData(dataset, "laptop", "canonical", None, 0, "smoke"), config, tmp_path / "fit")
+    from benchmark.ground_truth import canonical_mesh
+
+    truth = canonical_mesh(dataset.instance("laptop", "test", "test_00000"))
+    prediction = method.predict([{}])
+    assert prediction.mesh.is_watertight
+    assert iou(prediction.mesh, truth, dataset.volume("laptop", posed=False), 20_000,
+               rng=np.random.default_rng(0)) > 0.85
+    again = MeanShape()
+    again.load(TrainData(dataset, "laptop", "canonical", None, 0, "smoke"), config, tmp_path / "fit")
+    np.testing.assert_array_equal(again.mean, method.mean)
+
+
+def test_the_mean_shape_averages_every_instance(tmp_path):
+    root = write_fake_dataset(tmp_path / "fake", train=3, test=1, poses=2, views=1)
+    dataset = open_dataset(root)
+    for setting, shapes in (("canonical", 3), ("input", 6)):
+        method = MeanShape()
+        method.fit(TrainData(dataset, "laptop", setting, None, 0, "smoke"), MeanShapeConfig(resolution=16),
+                   tmp_path / setting)
+        assert method.shapes == shapes
+        assert method.mean.min() >= 0 and method.mean.max() <= 1
+        assert set(np.unique(np.round(method.mean * shapes, 6))) <= set(range(shapes + 1))
+
+
+def test_a_corrupt_or_foreign_mean_shape_fit_is_refused(tmp_path):
+    root = write_fake_dataset(tmp_path / "fake", train=1, test=1, poses=1, views=1)
+    train = TrainData(open_dataset(root), "laptop", "canonical", None, 0, "smoke")
+    MeanShape().fit(train, MeanShapeConfig(resolution=8), tmp_path / "fit")
+    with pytest.raises(ValueError, match="fitted with config"):
+        MeanShape().load(train, MeanShapeConfig(resolution=9), tmp_path / "fit")
+    (tmp_path / "fit" / FIT_FILE).write_bytes(b"not a zip file")
+    with pytest.raises(ValueError, match="corrupt mean-shape fit"):
+        MeanShape().load(train, MeanShapeConfig(resolution=8), tmp_path / "fit")
+    with pytest.raises(ValueError, match="missing"):
+        MeanShape().load(train, MeanShapeConfig(resolution=8), tmp_path / "elsewhere")
+    with pytest.raises(RuntimeError, match="before fit"):
+        MeanShape().predict([])
+
+
+# ------------------------------------------------------------------ adapters
+@pytest.mark.parametrize("name", ["strobenet", "occnet-c", "occnet-f"])
+def test_adapters_say_clearly_that_their_package_is_missing(monkeypatch, name):
+    cls = get_method(name)
+    train_module = cls.requires[0][0]
+    monkeypatch.setitem(sys.modules, train_module, None)  # import raises ImportError
+    with pytest.raises(MethodUnavailableError, match=f"method '{name}' is not available yet: cannot import "
+                                                     f"{train_module}"):
+        cls().fit(TrainData(None, "laptop", "canonical", 1, 0, "smoke"), cls().make_config("smoke"), Path("unused"))
+    assert cls.available()[0] is False
+    monkeypatch.setitem(sys.modules, train_module, types.ModuleType(train_module))  # no entry points
+    with pytest.raises(MethodUnavailableError, match=f"{train_module} has no {cls.requires[0][1]}"):
+        cls().fit(TrainData(None, "laptop", "canonical", 1, 0, "smoke"), cls().make_config("smoke"), Path("unused"))
+
+
+@dataclass
+class FakeReconstruction:
+    mesh_canonical: trimesh.Trimesh
+    view_values: np.ndarray
+    joints: list
+    vertex_parts: np.ndarray
+
+    def repose(self, values):
+        mesh = self.mesh_canonical.copy()
+        mesh.apply_translation((0.0, float(values[0]), 0.0))
+        return mesh
+
+
+@dataclass
+class FakeModel:
+    """A stand-in trained model: a ball, and records of what it was given."""
+
+    num_views: int | None
+    calls: list
+
+    def reconstruct(self, views):
+        self.calls.append([(v["rgb"].shape, v["rgb"].dtype) for v in views])
+        ball = trimesh.creation.icosphere(2, radius=0.3)
+        ball.apply_translation((0.5, 0.5, 0.5))
+        if self.num_views is not None:  # OccNet: a mesh
+            return ball
+        return FakeReconstruction(ball, np.full((len(views), 1), 0.1), [], np.ones(len(ball.vertices), int))
+
+
+def install_fake_package(monkeypatch, package: str, num_views: int | None = None) -> types.SimpleNamespace:
+    """Stand-ins for ``<package>.train`` and ``<package>.api`` with the entry points the adapters call."""
+    record = types.SimpleNamespace(trained=[], calls=[], loaded=[])
+    train_module, api_module = types.ModuleType(f"{package}.train"), types.ModuleType(f"{package}.api")
+
+    def load_model(path):
+        path = Path(path)
+        if not (path if path.suffix else path / "model.pt").exists():
+            raise ValueError(f"{path}: no checkpoint")
+        record.loaded.append(path)
+        return FakeModel(num_views, record.calls)
+
+    if package == "strobenet":
+        def train_strobenet(data, category, views, profile, out, *, resume, progress, seed, log):
+            record.trained.append({"data": Path(data), "category": category, "views": views, "profile": profile,
+                                   "seed": seed, "resume": resume})
+            Path(out).mkdir(parents=True, exist_ok=True)
+            (Path(out) / "model.pt").write_text("weights")
+            return types.SimpleNamespace(model=Path(out) / "model.pt")
+        train_module.train_strobenet = train_strobenet
+    else:
+        @dataclass(frozen=True)
+        class OccNetRun:
+            method: str
+            data: str
+            category: str
+            num_views: int
+            profile: str = "cpu"
+
+        def train_occnet(run, out, *, resume, progress):
+            record.trained.append(run)
+            Path(out).mkdir(parents=True, exist_ok=True)
+            (Path(out) / "checkpoint.pt").write_text("weights")
+        train_module.train_occnet, train_module.OccNetRun = train_occnet, OccNetRun
+    api_module.load_model = load_model
+    monkeypatch.setitem(sys.modules, f"{package}.train", train_module)
+    monkeypatch.setitem(sys.modules, f"{package}.api", api_module)
+    return record
+
+
+def test_the_strobenet_adapter_drives_the_package_entry_points(monkeypatch, tmp_path):
+    record = install_fake_package(monkeypatch, "strobenet")
+    root = write_fake_dataset(tmp_path / "fake", train=1, test=1, poses=1, views=2)
+    adapter = get_method("strobenet")()
+    assert isinstance(adapter, PackageAdapter) and adapter.available() == (True, "")
+    train = TrainData(open_dataset(root), "laptop", "input", 2, 7, "smoke")
+    adapter.fit(train, adapter.make_config("smoke"), tmp_path / "fit")
+    assert record.trained == [{"data": root, "category": "laptop", "views": 2, "profile": "smoke", "seed": 7,
+                               "resume": False}]
+    views = [{"rgb": np.zeros((3, 12, 16), np.float32)} for _ in range(2)]
+    prediction = adapter.predict(views)
+    assert record.calls == [[((3, 12, 16), np.float32)] * 2]
+    # input setting: the canonical mesh re-posed by the first view's estimated joint values (0.1 here)
+    assert prediction.mesh.bounds[0][1] == pytest.approx(0.5 - 0.3 + 0.1, abs=0.01)
+    assert adapter.num_views_supported is None
+    again = get_method("strobenet")()
+    again.load(TrainData(open_dataset(root), "laptop", "canonical", 2, 7, "smoke"), again.make_config("smoke"),
+               tmp_path / "fit")
+    assert again.predict(views).mesh.bounds[0][1] == pytest.approx(0.2, abs=0.01)
+    with pytest.raises(MethodUnavailableError, match="takes no ablation option yet"):
+        adapter.fit(TrainData(open_dataset(root), "laptop", "canonical", 2, 7, "smoke", ablation="no-consistency"),
+                    adapter.make_config("smoke"), tmp_path / "fit2")
+
+
+def test_the_occnet_adapter_reports_its_fixed_view_count(monkeypatch, tmp_path):
+    record = install_fake_package(monkeypatch, "baselines", num_views=2)
+    root = write_fake_dataset(tmp_path / "fake", train=1, test=1, poses=1, views=2)
+    adapter = get_method("occnet-f")()
+    adapter.fit(TrainData(open_dataset(root), "laptop", "input", 2, 0, "cpu"), adapter.make_config("cpu"),
+                tmp_path / "fit")
+    (run,) = record.trained
+    assert (run.method, run.category, run.num_views, run.profile) == ("occnet-f", "laptop", 2, "cpu")
+    assert adapter.num_views_supported == (2,)
+    assert isinstance(adapter.predict([{"rgb": np.zeros((3, 4, 4), np.float32)}] * 2).mesh, trimesh.Trimesh)
+
+
+def test_nodes_where_exactly_half_the_shapes_are_inside_count_as_inside():
+    # Two training shapes that overlap nowhere: every occupied node has mean occupancy 0.5.
+    volume = (np.zeros(3), np.ones(3))
+    from benchmark.meshing import grid_points
+
+    points = grid_points(volume, 33)
+    first = np.all((points > 0.2) & (points < 0.45), axis=1)
+    second = np.all((points > 0.55) & (points < 0.8), axis=1)
+    mean = ((first.astype(float) + second) / 2).reshape(33, 33, 33)
+    method = MeanShape()
+    method._set(mean, volume, MeanShapeConfig(resolution=33), 2)
+    # inside nodes span 7 grid steps per axis; the level sits just below 0.5, so the surface hugs them
+    assert method.mesh.volume == pytest.approx(2 * (7 / 32) ** 3, rel=0.01)
+    method._set(mean, volume, MeanShapeConfig(resolution=33, level=0.6), 2)
+    assert len(method.mesh.faces) == 0

@@ -1,0 +1,52 @@
+from click.testing import CliRunner
+
+from benchmark import suite as suite_module
+from benchmark.cli import main
+from benchmark.harness import RunConfig
+from benchmark.suite import plan_suite, run_suite
+
+
+def test_plan_covers_the_papers_tables():
+    entries = plan_suite(RunConfig(method="strobenet", profile="smoke"))
+    described = [(e.table, e.config.method, e.config.setting, e.config.views, e.config.ablation) for e in entries]
+    for views in (1, 2, 4):
+        assert ("table1", "strobenet", "canonical", views, None) in described
+        assert ("table1", "occnet-c", "canonical", views, None) in described
+        assert ("table2", "strobenet", "input", views, None) in described
+        assert ("table2", "occnet-f", "input", views, None) in described
+    assert ("table3", "strobenet", "canonical", 2, "no-consistency") in described
+    assert ("table3", "strobenet", "canonical", 2, "no-local-features") in described
+    scaling = [e for e in entries if e.table == "scaling"]
+    assert scaling[0].config.eval_views == (1, 2, 3, 4, 5, 6)
+    assert len({e.key for e in entries}) == len(entries)
+
+
+def test_killed_suite_resumes_at_the_first_unfinished_run(tmp_path, monkeypatch):
+    calls = []
+
+    def fake_run(config, log=print):
+        calls.append(config)
+        if len(calls) == 3:
+            raise KeyboardInterrupt  # killed during the third run
+
+    monkeypatch.setattr(suite_module, "run_benchmark", fake_run)
+    base = RunConfig(method="strobenet", profile="smoke", reports_dir=tmp_path)
+    try:
+        run_suite(base, log=lambda s: None)
+    except KeyboardInterrupt:
+        pass
+    assert len(calls) == 3
+    results = run_suite(base, log=lambda s: None)
+    assert [status for _, status in results[:2]] == ["skipped", "skipped"]
+    assert calls[3] == calls[2]  # the interrupted run is the first one done again
+    assert all(status == "done" for _, status in results[2:])
+
+
+def test_dry_run_prints_the_plan_and_an_estimate(tmp_path):
+    result = CliRunner().invoke(main, ["suite", "--profile", "cpu", "--category", "laptop", "--dry-run",
+                                       "--reports", str(tmp_path)])
+    assert result.exit_code == 0, result.output
+    assert result.output.count("[todo]") == 17
+    assert "17 of 17 runs to do; about" in result.output and "1 category" in result.output
+    bad = CliRunner().invoke(main, ["suite", "--profile", "huge", "--dry-run"])
+    assert bad.exit_code == 2 and "Valid values are" in bad.output

@@ -1,0 +1,71 @@
+import json
+
+import pytest
+import torch
+from click.testing import CliRunner
+
+from strobenet.api import load_model
+from strobenet.cli import main
+from strobenet.training import load_checkpoint
+
+
+def test_smoke_run_writes_stages_model_and_config(smoke_run):
+    for stage in ("stage1", "end_to_end"):
+        assert (smoke_run / stage / "checkpoint.pt").is_file()
+        assert (smoke_run / stage / "losses.csv").is_file() and (smoke_run / stage / "losses.png").is_file()
+    run = json.loads((smoke_run / "run.json").read_text())
+    assert run["profile"]["name"] == "smoke" and run["data"]["category"] == "laptop" and run["seed"] == 0
+    assert run["schedule"] == {"stage1": 3, "end_to_end": 2}
+    assert load_checkpoint(smoke_run / "end_to_end" / "checkpoint.pt")["step"] == 2
+    model = load_model(smoke_run)
+    assert model.config.category.name == "laptop" and model.config.image_size == (24, 32)
+    torch.testing.assert_close(model.axis_prior, torch.tensor([[-1.0, 0.0, 0.0]]), atol=1e-4, rtol=0)
+
+
+def test_train_cli_refuses_a_used_folder_and_resumes_a_finished_run(tiny_dataset, tmp_path):
+    runner = CliRunner()
+    args = ["train", "--data", str(tiny_dataset), "--category", "laptop", "--profile", "smoke", "--out",
+            str(tmp_path / "run"), "--no-progress"]
+    first = runner.invoke(main, args)
+    assert first.exit_code == 0, first.output
+    before = load_checkpoint(tmp_path / "run" / "model.pt")["model"]
+    again = runner.invoke(main, args)
+    assert again.exit_code == 2 and "--resume" in again.output
+    resumed = runner.invoke(main, [*args, "--resume"])
+    assert resumed.exit_code == 0, resumed.output
+    after = load_checkpoint(tmp_path / "run" / "model.pt")["model"]
+    assert all(torch.equal(before[k], after[k]) for k in before)  # a finished run stays as it was
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--profile", "nope"], "Unknown strobenet profile 'nope'. Valid values are: cpu, paper, smoke"),
+    (["--category", "oven"], "Unknown category 'oven' in this dataset. Valid values are: laptop"),
+])
+def test_train_cli_bad_input(tiny_dataset, tmp_path, args, message):
+    base = {"--data": str(tiny_dataset), "--category": "laptop", "--profile": "smoke", "--out": str(tmp_path / "r")}
+    for key, value in zip(args[::2], args[1::2], strict=True):
+        base[key] = value
+    result = CliRunner().invoke(main, ["train", *[x for kv in base.items() for x in kv], "--no-progress"])
+    assert result.exit_code == 2
+    assert message in result.output
+
+
+def test_train_cli_missing_dataset(tmp_path):
+    result = CliRunner().invoke(main, ["train", "--data", str(tmp_path), "--category", "laptop", "--out",
+                                       str(tmp_path / "r")])
+    assert result.exit_code == 2 and "manifest.json: not found" in result.output
+
+
+def test_every_command_has_help_with_examples():
+    runner = CliRunner()
+    for command in ("train", "reconstruct", "evaluate", "perf"):
+        result = runner.invoke(main, [command, "--help"])
+        assert result.exit_code == 0 and "Examples:" in result.output
+
+
+def test_ablations_are_known_by_name(tiny_dataset, tmp_path):
+    from strobenet.train import ABLATIONS, train_strobenet
+
+    assert set(ABLATIONS) == {"no-consistency", "no-local-features"}
+    with pytest.raises(ValueError, match="Unknown ablation 'no-joints'. Valid values are: no-consistency"):
+        train_strobenet(tiny_dataset, "laptop", 2, "smoke", tmp_path / "r", ablation="no-joints")

@@ -1,0 +1,64 @@
+import numpy as np
+import torch
+
+from strobenet.ifnet import IFNet, to_grid_coords, voxelize
+from tests.strobenet.conftest import tiny_config
+
+BOX = ((0.0, 0.0, 0.0), (2.0, 1.0, 1.0))
+
+
+def naive_voxelize(points, weights, features, box, r):
+    """Loop oracle: per voxel, the mean feature of its points."""
+    low, high = np.asarray(box[0]), np.asarray(box[1])
+    sums = np.zeros((r, r, r, features.shape[-1]))
+    counts = np.zeros((r, r, r))
+    for p, w, f in zip(points, weights, features, strict=True):
+        cell = np.floor((p - low) / (high - low) * r).astype(int)
+        if w > 0 and (cell >= 0).all() and (cell < r).all():
+            sums[tuple(cell)] += f
+            counts[tuple(cell)] += 1
+    mean = sums / np.maximum(counts, 1)[..., None]
+    return np.concatenate([(counts > 0)[None], np.moveaxis(mean, -1, 0)])
+
+
+def test_voxelize_averages_features_per_voxel_against_a_loop():
+    rng = np.random.default_rng(0)
+    points = rng.uniform(-0.2, 2.2, (300, 3)) * [1, 0.5, 0.5]  # some fall outside the box
+    weights = (rng.random(300) > 0.3).astype(np.float32)
+    features = rng.normal(size=(300, 2))
+    grid = voxelize(torch.tensor(points[None]), torch.tensor(weights[None]), torch.tensor(features[None]), BOX, 4)
+    np.testing.assert_allclose(grid[0].numpy(), naive_voxelize(points, weights, features, BOX, 4), atol=1e-12)
+
+
+def test_voxelize_is_order_invariant_and_differentiable_in_features():
+    rng = np.random.default_rng(1)
+    points = torch.tensor(rng.random((1, 200, 3)))
+    features = torch.tensor(rng.normal(size=(1, 200, 3)), requires_grad=True)
+    ones = torch.ones(1, 200, dtype=torch.float64)
+    perm = torch.randperm(200)
+    a = voxelize(points, ones, features, ((0, 0, 0), (1, 1, 1)), 5)
+    b = voxelize(points[:, perm], ones, features[:, perm], ((0, 0, 0), (1, 1, 1)), 5)
+    torch.testing.assert_close(a, b)
+    a.sum().backward()
+    assert features.grad.abs().sum() > 0
+
+
+def test_grid_coordinates_address_the_voxel_that_holds_a_point():
+    point = torch.tensor([[[0.3, 0.1, 0.9]]])
+    grid = voxelize(point, torch.ones(1, 1), torch.tensor([[[7.0]]]), BOX, 4)
+    assert grid[0, 1, 0, 0, 3] == 7.0
+    sampled = torch.nn.functional.grid_sample(grid, to_grid_coords(point, BOX)[:, None, None], mode="nearest",
+                                              align_corners=False)
+    assert sampled.flatten().tolist() == [1.0, 7.0]
+
+
+def test_ifnet_gives_one_logit_per_query_and_local_feature_ablation(laptop_spec):
+    for local in (True, False):
+        config = tiny_config(laptop_spec, local_features=local)
+        net = IFNet(config)
+        channels = 1 + (config.feature_channels if local else 0)
+        grid = torch.rand(2, channels, 8, 8, 8)
+        logits = net(grid, torch.rand(2, 50, 3))
+        assert logits.shape == (2, 50)
+        logits.sum().backward()
+        assert all(p.grad is not None for p in net.parameters())
