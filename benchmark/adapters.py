@@ -106,13 +106,10 @@ class StrobeNetAdapter(PackageAdapter):
 
     def fit(self, train_data: TrainData, config: AdapterConfig, out_dir: Path) -> None:
         train = self.entry("strobenet.train", "train_strobenet")
-        if train_data.ablation is not None:
-            raise MethodUnavailableError(
-                f"strobenet ablation {train_data.ablation!r}: strobenet.train.train_strobenet takes no ablation "
-                f"option yet (the benchmark needs one per {', '.join(STROBENET_ABLATIONS)}; {self.issue})")
         out = Path(out_dir) / MODEL_FOLDER
         summary = train(train_data.dataset.root, train_data.category, train_data.views, config.profile, out,
-                        resume=self._resume(out), progress=False, seed=train_data.seed, log=lambda line: None)
+                        resume=self._resume(out), progress=False, seed=train_data.seed, ablation=train_data.ablation,
+                        log=lambda line: None)
         self.model = self.entry("strobenet.api", "load_model")(getattr(summary, "model", out))
         self.setting = train_data.setting
 

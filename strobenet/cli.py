@@ -1,12 +1,13 @@
-"""The ``strobenet`` command: train, reconstruct, evaluate, perf.
+"""The ``strobenet`` command: train, calibrate, reconstruct, evaluate, perf.
 
 Each command only turns options into arguments of one library function
 (``strobenet.train.train_strobenet``, ``strobenet.reconstruct_cli.reconstruct_files``,
-``strobenet.evaluate.evaluate``, ``strobenet.perf.run_perf``).
+``strobenet.evaluate.evaluate``, ``strobenet.calibrate.calibrate_model``, ``strobenet.perf.run_perf``).
 """
 
 import click
 
+from strobenet.calibrate import calibrate_command
 from strobenet.evaluate import evaluate_command
 from strobenet.perf import perf_command
 from strobenet.reconstruct_cli import reconstruct_command
@@ -20,6 +21,7 @@ def main():
     \b
     Examples:
       strobenet train --data /tmp/laptop_default --category laptop --views 2 --profile cpu --out runs/laptop
+      strobenet calibrate --checkpoint runs/laptop/model.pt --data /tmp/laptop_default
       strobenet reconstruct --checkpoint runs/laptop/model.pt a.png b.jpg --out rec --articulation lid=45deg
       strobenet evaluate --checkpoint runs/laptop/model.pt --data /tmp/laptop_default --views 2
       strobenet perf --profile smoke,cpu
@@ -27,6 +29,7 @@ def main():
 
 
 main.add_command(train_command)
+main.add_command(calibrate_command)
 main.add_command(reconstruct_command)
 main.add_command(evaluate_command)
 main.add_command(perf_command)

@@ -245,7 +245,9 @@ class Profile:
     batch_size: items per step (end_to_end_batch_size for the end-to-end stage, None = the same);
     lr; betas; lr_schedule: constant | cosine (per stage, to 5% of lr; see strobenet.training);
     grad_clip (None = off); log_every/checkpoint_every: steps;
-    mode: same_pose | stroboscope (the paper's: each view its own articulation).
+    mode: same_pose | stroboscope (the paper's: each view its own articulation);
+    calibrate_items: after training, choose the mesh surface level on this many training items
+    (``strobenet.calibrate``; 0 = keep the model's ``mesh_threshold``, the paper's 0.5).
     """
 
     name: str
@@ -265,6 +267,7 @@ class Profile:
     log_every: int = 10
     checkpoint_every: int = 200
     mode: str = "stroboscope"
+    calibrate_items: int = 0
     seed: int = 0
     description: str = ""
 

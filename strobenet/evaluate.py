@@ -9,8 +9,10 @@ Metrics (NOCS frame, ``shared/METHOD.md``):
   (fixed per instance); truth = inside the instance's stored part meshes moved to the canonical
   articulation (per part, ``datagen.occupancy.inside_parts``: ray parity on watertight parts,
   winding number otherwise); prediction = inside the reconstructed mesh by generalised winding
-  number (so open meshes work); an empty mesh scores 0. ``iou_function`` scores the occupancy
-  function itself (probability > 0.5) at the same points.
+  number (so open meshes work); an empty mesh scores 0. The mesh is the model's surface at its
+  ``mesh_threshold`` (0.5 unless calibrated on training items, ``strobenet.calibrate``);
+  ``iou_function`` scores the occupancy function itself at that level at the same points and
+  ``iou_function_05`` at the paper's 0.5.
 - **input-articulation IoU**: the same in the category's posed volume against the shape in the
   first view's articulation, the reconstruction re-posed by rigid skinning with its own joint
   estimate for that view.
@@ -18,7 +20,10 @@ Metrics (NOCS frame, ``shared/METHOD.md``):
   axis lines' points nearest the cube centre, error of each view's joint value.
 
 Baselines: ``untrained`` (the same architecture, freshly initialised with the run's seed) and
-``mean_shape`` (the training instances' canonical occupancy averaged on a grid, > 0.5).
+``mean_shape``: the training instances' canonical occupancy averaged on a grid, > 0.5
+(``iou_mean_shape``); for thin categories such as laptops the average rarely reaches 0.5 and
+that shape is nearly empty, so ``iou_mean_shape_tuned`` also thresholds it at the level that
+maximises the mean IoU over the *training* instances (a stronger floor; the level is reported).
 """
 
 from __future__ import annotations
@@ -47,6 +52,9 @@ from datagen.frames import (
 DEFAULT_POINTS = 100_000
 #: Samples per axis of the grid the mean shape is averaged on.
 MEAN_SHAPE_RESOLUTION = 64
+#: Levels tried for the tuned mean shape, and uniform points per training instance to tune it.
+MEAN_SHAPE_LEVELS = tuple(round(x, 2) for x in np.arange(0.05, 0.51, 0.05))
+MEAN_SHAPE_TUNING_POINTS = 20_000
 
 
 # --------------------------------------------------------------------------- ground truth
@@ -137,6 +145,23 @@ def mean_shape_grid(dataset, category: str, box, resolution: int = MEAN_SHAPE_RE
     return (total / max(len(keys), 1)).reshape(resolution, resolution, resolution)
 
 
+def tune_mean_shape_level(grid: np.ndarray, dataset, category: str, box, split: str = "train", seed: int = 0
+                          ) -> tuple[float, float]:
+    """(level, mean IoU over ``split`` instances) of the best of :data:`MEAN_SHAPE_LEVELS`."""
+    from datagen.occupancy import inside_parts
+
+    keys = dataset.instances(category, split)
+    scores = np.zeros(len(MEAN_SHAPE_LEVELS))
+    for k, key in enumerate(keys):
+        points = uniform_points(box, MEAN_SHAPE_TUNING_POINTS, np.random.default_rng([seed, k, 9]))
+        truth = inside_parts(truth_shape(dataset.instance(*key)).meshes, points)
+        values = lookup_grid(grid, box, points)
+        scores += [iou(values > level, truth) for level in MEAN_SHAPE_LEVELS]
+    scores /= max(len(keys), 1)
+    best = int(np.argmax(scores))
+    return float(MEAN_SHAPE_LEVELS[best]), float(scores[best])
+
+
 def lookup_grid(grid: np.ndarray, box, points: np.ndarray) -> np.ndarray:
     """Nearest-sample values of ``grid`` (samples at grid_points(box, R)) at ``points`` (N, 3)."""
     low, high = (np.asarray(v, dtype=np.float64) for v in box)
@@ -154,7 +179,7 @@ def _axis_angle_deg(a: np.ndarray, b: np.ndarray) -> float:
 def evaluate_model(model, dataset, category: str, split: str = "test", views: int = 2, points: int = DEFAULT_POINTS,
                    items: int | None = None, mode: str = "stroboscope", seed: int = 0,
                    mesh_resolution: int | None = None, mean_grid: np.ndarray | None = None,
-                   progress: bool = False) -> dict:
+                   mean_level: float | None = None, progress: bool = False) -> dict:
     """Metrics of ``model`` on ``split`` (see the module docstring). ``items`` evaluates every
     k-th item to keep about that many (None = all); ``mean_grid`` adds the mean-shape IoU."""
     from tqdm import tqdm
@@ -202,13 +227,16 @@ def evaluate_model(model, dataset, category: str, split: str = "test", views: in
         row["iou"] = iou(mesh_inside(rec.mesh_canonical, canonical_points), canonical_truth)
         if len(rec.points):
             prob = model.occupancy_function(torch.from_numpy(rec.points), rec._features)
-            row["iou_function"] = iou(prob(torch.from_numpy(canonical_points.astype(np.float32))).numpy() > 0.5,
-                                      canonical_truth)
+            values = prob(torch.from_numpy(canonical_points.astype(np.float32))).numpy()
+            row["iou_function"] = iou(values > config.mesh_threshold, canonical_truth)
+            row["iou_function_05"] = iou(values > 0.5, canonical_truth)
         else:
-            row["iou_function"] = 0.0
+            row["iou_function"] = row["iou_function_05"] = 0.0
         if mean_grid is not None:
-            row["iou_mean_shape"] = iou(lookup_grid(mean_grid, spec.canonical_volume, canonical_points) > 0.5,
-                                        canonical_truth)
+            values = lookup_grid(mean_grid, spec.canonical_volume, canonical_points)
+            row["iou_mean_shape"] = iou(values > 0.5, canonical_truth)
+            if mean_level is not None:
+                row["iou_mean_shape_tuned"] = iou(values > mean_level, canonical_truth)
         # input articulation (the first view's), reconstruction re-posed with its own estimate
         labels = record.joint_labels(int(t0))
         posed_points = uniform_points(spec.posed_volume, points, np.random.default_rng([seed, instance, int(t0), 8]))
@@ -241,7 +269,9 @@ def summarise(rows: list[dict], seconds: float, spec) -> dict:
     summary = {
         "nocs_l2": sum(r["nocs_sum"] for r in rows) / max(pixels, 1),
         "mask_iou": stat("mask_iou"), "iou": stat("iou"), "iou_function": stat("iou_function"),
+        "iou_function_05": stat("iou_function_05"),
         "iou_input": stat("iou_input"), "iou_mean_shape": stat("iou_mean_shape"),
+        "iou_mean_shape_tuned": stat("iou_mean_shape_tuned"),
         "empty_meshes": sum(r["faces"] == 0 for r in rows), "items": len(rows),
         "reconstruct_seconds": stat("seconds"), "seconds": round(seconds, 1),
         "joints": {j.name: {"axis_deg": stat(f"joint{k}_axis_deg"), "pivot": stat(f"joint{k}_pivot"),
@@ -272,14 +302,18 @@ def evaluate(checkpoint: str | Path, data: str | Path, *, split: str = "test", v
     report = {"checkpoint": str(resolve_checkpoint(checkpoint)), "data": str(data),
               "dataset_config_hash": dataset.config_hash, "category": spec.name, "split": split, "views": views,
               "points": points, "seed": seed, "threads": torch.get_num_threads(), "model": model.config.to_dict()}
-    mean_grid = None
+    mean_grid, mean_level = None, None
     if "mean_shape" in baselines:
         t = time.perf_counter()
         mean_grid = mean_shape_grid(dataset, spec.name, spec.canonical_volume, progress=progress)
-        report["mean_shape_seconds"] = round(time.perf_counter() - t, 1)
+        mean_level, train_iou = tune_mean_shape_level(mean_grid, dataset, spec.name, spec.canonical_volume, seed=seed)
+        report["mean_shape"] = {"resolution": MEAN_SHAPE_RESOLUTION, "max_fraction": float(mean_grid.max()),
+                                "tuned_level": mean_level, "tuned_train_iou": train_iou,
+                                "seconds": round(time.perf_counter() - t, 1)}
     kwargs = dict(split=split, views=views, points=points, items=items, seed=seed, mesh_resolution=mesh_resolution,
                   progress=progress)
-    report["strobenet"] = evaluate_model(model, dataset, spec.name, mean_grid=mean_grid, **kwargs)
+    report["strobenet"] = evaluate_model(model, dataset, spec.name, mean_grid=mean_grid, mean_level=mean_level,
+                                         **kwargs)
     if "untrained" in baselines:
         run_seed = int(getattr(model, "run_info", {}).get("seed", seed))
         torch.manual_seed(run_seed)
@@ -297,10 +331,15 @@ def format_report(report: dict) -> str:
             continue
         s = report[name]["summary"]
         rows.append(f"{name:10s} NOCS L2 {s['nocs_l2']:.4f}  mask IoU {s['mask_iou']['mean']:.3f}  "
-                    f"recon IoU {s['iou']['mean']:.3f} (function {s['iou_function']['mean']:.3f})  "
+                    f"recon IoU {s['iou']['mean']:.3f} at level {report['model']['mesh_threshold']:g} "
+                    f"(function {s['iou_function']['mean']:.3f}; at 0.5 {s['iou_function_05']['mean']:.3f})  "
                     f"input-articulation IoU {s['iou_input']['mean']:.3f}  empty {s['empty_meshes']}/{s['items']}")
         if name == "strobenet" and s["iou_mean_shape"]:
-            rows.append(f"{'mean shape':10s} recon IoU {s['iou_mean_shape']['mean']:.3f}")
+            rows.append(f"{'mean shape':10s} recon IoU {s['iou_mean_shape']['mean']:.3f} at level 0.5")
+        if name == "strobenet" and s.get("iou_mean_shape_tuned"):
+            level = report["mean_shape"]["tuned_level"]
+            rows.append(f"{'mean shape':10s} recon IoU {s['iou_mean_shape_tuned']['mean']:.3f} at level {level:g} "
+                        "(tuned on the training instances)")
         for joint, values in s["joints"].items():
             if name == "strobenet":
                 parts = ", ".join(f"{k} {v['mean']:.3f}" for k, v in values.items() if v)

@@ -67,17 +67,19 @@ def default_category(name: str = "laptop"):
 
 
 def measure_profile(name: str, steps: int = 5, checkpoint: str | None = None, category="laptop",
-                    device: str = "auto") -> dict:
+                    device: str = "auto", inference: bool = True) -> dict:
     """Measure one profile in this process (see the module docstring); ``category`` is a name or a
-    :class:`strobenet.config.CategorySpec`."""
+    :class:`strobenet.config.CategorySpec`. Under torchrun every process trains its own batch in
+    DistributedDataParallel and samples/s counts all of them (the effective batch)."""
     import torch
 
     from strobenet.config import load_strobenet_profile
     from strobenet.model import StrobeNet
-    from strobenet.training import move_to, select_device
+    from strobenet.training import init_distributed, move_to, select_device
 
     profile = load_strobenet_profile(name)
-    dev = select_device(device)
+    dist_info = init_distributed()
+    dev = select_device(device, dist_info)
     if checkpoint:
         from strobenet.api import load_model
 
@@ -95,18 +97,22 @@ def measure_profile(name: str, steps: int = 5, checkpoint: str | None = None, ca
               "image_size": list(config.image_size), "grid_resolution": config.grid_resolution,
               "parameters": {"stage1": sum(p.numel() for p in model.stage1.parameters()),
                              "stage2": sum(p.numel() for p in model.stage2.parameters())},
-              "checkpoint": checkpoint}
+              "checkpoint": checkpoint, "processes": dist_info.world_size}
     for stage_name, stage in (("stage1", 1), ("end_to_end", 2)):
         batch_size = profile.stage_batch_size(stage_name)
         model.train()
         model.set_stage(stage)
+        trained = model
+        if dist_info.world_size > 1:  # built per stage: DDP registers the parameters that train now
+            trained = torch.nn.parallel.DistributedDataParallel(
+                model, device_ids=[dev.index] if dev.type == "cuda" else None)
         optimizer = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=1e-5)
         batch = move_to(synthetic_batch(config, batch_size, profile.views, points, generator), dev)
         times = []
         for i in range(steps + 1):
             _sync(dev)
             t = time.perf_counter()
-            losses = model(batch)
+            losses = trained(batch)
             optimizer.zero_grad(set_to_none=True)
             losses["loss"].backward()
             optimizer.step()
@@ -114,8 +120,12 @@ def measure_profile(name: str, steps: int = 5, checkpoint: str | None = None, ca
             if i:
                 times.append(time.perf_counter() - t)
         step = statistics.median(times)
-        result[stage_name] = {"batch_items": batch_size, "views": profile.views, "step_s": round(step, 4),
-                              "samples_per_s": round(batch_size / step, 2), "steps_timed": steps}
+        items = batch_size * dist_info.world_size
+        result[stage_name] = {"batch_items": items, "views": profile.views, "step_s": round(step, 4),
+                              "samples_per_s": round(items / step, 2), "steps_timed": steps}
+    result["peak_rss_mb"] = round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)
+    if not inference:
+        return result
     model.eval()
     gen = torch.Generator().manual_seed(1)
     views = [{"rgb": torch.rand(3, 240, 320, generator=gen)} for _ in range(4)]
@@ -156,12 +166,30 @@ def run_perf(profiles, steps: int = 5, checkpoints: dict | None = None, category
                 "--device", device]
         if checkpoints and checkpoints.get(name):
             args += ["--checkpoint-for", f"{name}={checkpoints[name]}"]
-        done = subprocess.run(args, capture_output=True, text=True)
-        if done.returncode != 0:
-            tail = (done.stderr.strip().splitlines() or ["(no output)"])[-1]
-            raise ValueError(f"perf of profile {name!r} failed: {tail}")
-        results.append(json.loads(done.stdout.strip().splitlines()[-1]))
+        results.append(_measure_in_subprocess(name, args))
     return results
+
+
+def run_ddp_perf(profile: str, processes, steps: int = 5, category: str = "laptop", device: str = "auto") -> list[dict]:
+    """Training samples/s of ``profile`` with each number of DDP ``processes`` (torchrun on this
+    machine; on CPU each process gets cores / N threads, so the total stays the machine's)."""
+    results = []
+    cores = os.cpu_count() or 1
+    for n in processes:
+        args = [sys.executable, "-m", "torch.distributed.run", "--nproc-per-node", str(n), "--master-port",
+                str(29700 + os.getpid() % 1000), "-m", "strobenet.perf", "--one", profile, "--steps", str(steps),
+                "--category", category, "--device", device, "--no-inference"]
+        env = {**os.environ, "OMP_NUM_THREADS": str(max(1, cores // n)), "OMP_WAIT_POLICY": "PASSIVE"}
+        results.append(_measure_in_subprocess(f"{profile} x{n}", args, env))
+    return results
+
+
+def _measure_in_subprocess(what: str, args: list[str], env: dict | None = None) -> dict:
+    done = subprocess.run(args, capture_output=True, text=True, env=env)
+    if done.returncode != 0:
+        tail = (done.stderr.strip().splitlines() or ["(no output)"])[-1]
+        raise ValueError(f"perf of profile {what!r} failed: {tail}")
+    return json.loads(done.stdout.strip().splitlines()[-1])
 
 
 def format_results(results: list[dict]) -> str:
@@ -178,6 +206,21 @@ def format_results(results: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def format_ddp(results: list[dict]) -> str:
+    load = os.getloadavg()
+    lines = [f"load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} on {os.cpu_count()} cores; DDP "
+             f"({'gloo' if results and results[0]['device'] == 'cpu' else 'nccl'}), effective batch = items x processes",
+             f"{'profile':8s} {'procs':>5s} {'threads':>7s} {'stage1 items':>12s} {'samples/s':>9s} {'e2e items':>9s} "
+             f"{'samples/s':>9s} {'speed-up':>8s}"]
+    base = results[0] if results else None
+    for r in results:
+        s1, e2 = r["stage1"], r["end_to_end"]
+        up = s1["samples_per_s"] / base["stage1"]["samples_per_s"]
+        lines.append(f"{r['profile']:8s} {r['processes']:>5d} {r['threads']:>7d} {s1['batch_items']:>12d} "
+                     f"{s1['samples_per_s']:>9.2f} {e2['batch_items']:>9d} {e2['samples_per_s']:>9.2f} {up:>7.2f}x")
+    return "\n".join(lines)
+
+
 @click.command("perf")
 @click.option("--profile", "profiles", default=",".join(DEFAULT_PROFILES), show_default=True,
               help="Comma-separated profiles to measure (smoke, cpu, paper).")
@@ -186,11 +229,14 @@ def format_results(results: list[dict]) -> str:
               help="A trained model to time inference with (real meshes), e.g. cpu=runs/laptop/model.pt.")
 @click.option("--category", default="laptop", show_default=True)
 @click.option("--device", default="auto", show_default=True, type=click.Choice(["auto", "cpu", "cuda"]))
+@click.option("--ddp", "ddp", default=None, metavar="N,M",
+              help="Instead: training samples/s with N, M... DDP processes (torchrun) for each profile.")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON instead of a table.")
 @click.option("--one", hidden=True, default=None)
 @click.option("--checkpoint-for", hidden=True, default=None)
+@click.option("--no-inference", "no_inference", is_flag=True, hidden=True)
 @user_errors
-def perf_command(profiles, steps, checkpoints, category, device, as_json, one, checkpoint_for):
+def perf_command(profiles, steps, checkpoints, category, device, ddp, as_json, one, checkpoint_for, no_inference):
     """Print training samples/s (stage 1, end to end), inference seconds (4 views -> mesh) and
     peak memory per profile, each measured in its own process.
 
@@ -199,10 +245,13 @@ def perf_command(profiles, steps, checkpoints, category, device, as_json, one, c
       strobenet perf
       strobenet perf --profile cpu --checkpoint cpu=runs/laptop/model.pt
       strobenet perf --profile paper --steps 2 --device cuda
+      strobenet perf --profile cpu --ddp 1,2
     """
     if one:
         ckpt = checkpoint_for.split("=", 1)[1] if checkpoint_for else None
-        click.echo(json.dumps(measure_profile(one, steps, ckpt, category, device)))
+        result = measure_profile(one, steps, ckpt, category, device, inference=not no_inference)
+        if int(os.environ.get("RANK", "0")) == 0:
+            click.echo(json.dumps(result))
         return
     names = [p.strip() for p in profiles.split(",") if p.strip()]
     from strobenet.config import load_strobenet_profile
@@ -217,6 +266,16 @@ def perf_command(profiles, steps, checkpoints, category, device, as_json, one, c
         if not Path(value).exists():
             raise click.BadParameter(f"{value} does not exist", param_hint="--checkpoint")
         given[key] = value
+    if ddp is not None:
+        try:
+            counts = [int(n) for n in ddp.split(",") if n.strip()]
+        except ValueError:
+            counts = []
+        if not counts or min(counts) < 1:
+            raise click.BadParameter(f"expected process counts such as 1,2, got {ddp!r}", param_hint="--ddp")
+        results = [r for name in names for r in run_ddp_perf(name, counts, steps, category, device)]
+        click.echo(json.dumps(results, indent=2) if as_json else format_ddp(results))
+        return
     results = run_perf(names, steps, given, category, device)
     click.echo(json.dumps(results, indent=2) if as_json else format_results(results))
 

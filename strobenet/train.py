@@ -60,7 +60,9 @@ def train_strobenet(data: str | Path, category: str, views: int, profile: str | 
     if views < 1:
         raise ValueError(f"--views must be >= 1, got {views}")
     out = Path(out)
-    if out.exists() and any(out.iterdir()) and not resume:
+    rank0 = int(os.environ.get("RANK", "0")) == 0
+    # (under torchrun only rank 0 checks: the others may look after it has written run.json)
+    if rank0 and out.exists() and any(out.iterdir()) and not resume:
         raise ValueError(f"{out} is not empty; pass --resume to continue the run there or use another --out")
     dataset = open_dataset(data)
     spec = CategorySpec.from_manifest(dataset.manifest, category)
@@ -81,7 +83,8 @@ def train_strobenet(data: str | Path, category: str, views: int, profile: str | 
         "ablation": ablation,
         "statistics": {k: v.tolist() for k, v in stats.items()},
     }
-    rank0 = int(os.environ.get("RANK", "0")) == 0
+    if not rank0:  # under torchrun only rank 0 talks (and writes)
+        log = lambda line: None  # noqa: E731
     if rank0:
         out.mkdir(parents=True, exist_ok=True)
         (out / "run.json").write_text(json.dumps(run, indent=2) + "\n")
@@ -119,6 +122,18 @@ def train_strobenet(data: str | Path, category: str, views: int, profile: str | 
             + ", ".join(f"{k} {v:.4f}" for k, v in sorted(result.last_losses.items())))
     if rank0:
         model.cpu()
+        if profile.calibrate_items:
+            from strobenet.calibrate import calibrate_threshold
+
+            began = time.perf_counter()
+            result = calibrate_threshold(model, dataset, category, views, profile.calibrate_items, mode=profile.mode,
+                                         seed=seed)
+            result["previous"], result["seconds"] = model.config.mesh_threshold, round(time.perf_counter() - began, 1)
+            model.config = model.config.replace(mesh_threshold=result["best"])
+            run["calibration"] = result
+            (out / "run.json").write_text(json.dumps(run, indent=2) + "\n")
+            log(f"calibrated mesh_threshold on {result['items']} training items: {result['best']} "
+                f"(train IoU {max(result['iou']):.3f}; at 0.5: {result['iou'][-1]:.3f})")
         save_model(out / MODEL_NAME, model, run)
     return summary
 
@@ -158,7 +173,8 @@ def train_command(data, category, views, profile, out, resume, device, num_worke
     summary = train_strobenet(data, category, views, profile, out, resume=resume, progress=progress,
                               device=device, num_workers=num_workers, seed=seed, ablation=ablation,
                               log=lambda s: click.echo(s, err=True))
-    click.echo(f"model: {summary.model}")
+    if int(os.environ.get("RANK", "0")) == 0:
+        click.echo(f"model: {summary.model}")
 
 
 if __name__ == "__main__":

@@ -19,6 +19,7 @@ harness does the rest:
 
 from __future__ import annotations
 
+import atexit
 import csv
 import json
 import math
@@ -102,6 +103,13 @@ class DistInfo:
         return self.rank == 0
 
 
+def _leave_process_group() -> None:
+    import torch.distributed as dist
+
+    if dist.is_initialized():
+        dist.destroy_process_group()
+
+
 def init_distributed() -> DistInfo:
     """Join the process group when launched by torchrun (``WORLD_SIZE`` > 1)."""
     world = int(os.environ.get("WORLD_SIZE", "1"))
@@ -111,6 +119,10 @@ def init_distributed() -> DistInfo:
 
     if not dist.is_initialized():
         dist.init_process_group("nccl" if torch.cuda.is_available() else "gloo")
+        # One group for the whole process: a run of several stages (StrobeNet's) calls train()
+        # once per stage, and a group destroyed and created again under torchrun's agent store
+        # hangs at the second rendezvous (measured). Leave it at exit.
+        atexit.register(_leave_process_group)
     return DistInfo(dist.get_rank(), dist.get_world_size(), int(os.environ.get("LOCAL_RANK", "0")))
 
 
@@ -287,7 +299,6 @@ def train(model: nn.Module, dataset, config: TrainConfig, out: str | Path, *, re
         import torch.distributed as dist
 
         dist.barrier()  # nobody leaves before rank 0 has written its last checkpoint
-        dist.destroy_process_group()
     return TrainResult(step, time.perf_counter() - began, last, ckpt_path if dist_info.is_main else None)
 
 

@@ -128,3 +128,25 @@ def test_a_corrupt_report_or_leaderboard_is_a_clear_error(tmp_path):
     for command in ("leaderboard", "compare-paper"):
         result = invoke(command, "--reports", tmp_path)
         assert result.exit_code == 2 and "corrupt leaderboard" in result.output
+
+
+def test_the_readme_smoke_run_trains_and_scores_the_real_strobenet(tmp_path, monkeypatch):
+    """`benchmark run --method strobenet --views 4 --profile smoke` end to end: renders the profile's
+    dataset, trains the real package, evaluates, reports; a second ablation run reuses the data."""
+    monkeypatch.chdir(tmp_path)
+    base = ("run", "--method", "strobenet", "--views", "4", "--profile", "smoke", "--category", "laptop")
+    result = invoke(*base)
+    assert result.exit_code == 0, result.output
+    assert "rendering the smoke profile's dataset of laptop" in result.output
+    assert "strobenet canonical 4 view(s), profile smoke" in result.output and "n=2 (0 failed)" in result.output
+    result = invoke(*base, "--ablation", "no-local-features")
+    assert result.exit_code == 0, result.output
+    assert "rendering" not in result.output
+    board = json.loads((tmp_path / "reports" / "leaderboard.json").read_text())
+    assert sorted(str(e["ablation"]) for e in board["entries"]) == ["None", "no-local-features"]
+    assert all(e["per_category"]["laptop"]["n"] == 2 for e in board["entries"])
+    # a smoke model is barely trained: its meshes may be empty (scored, counted as failures), never skipped
+    full = next(e for e in board["entries"] if e["ablation"] is None)
+    assert full["per_category"]["laptop"]["failures"] == 2 or full["means"]["cd"] > 0
+    fits = list((tmp_path / "runs" / "benchmark" / "strobenet" / "laptop").iterdir())
+    assert len(fits) == 2  # the ablation is part of the fit's config hash

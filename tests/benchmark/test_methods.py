@@ -190,9 +190,9 @@ def install_fake_package(monkeypatch, package: str, num_views: int | None = None
         return FakeModel(num_views, record.calls)
 
     if package == "strobenet":
-        def train_strobenet(data, category, views, profile, out, *, resume, progress, seed, log):
+        def train_strobenet(data, category, views, profile, out, *, resume, progress, seed, ablation, log):
             record.trained.append({"data": Path(data), "category": category, "views": views, "profile": profile,
-                                   "seed": seed, "resume": resume})
+                                   "seed": seed, "resume": resume, "ablation": ablation})
             Path(out).mkdir(parents=True, exist_ok=True)
             (Path(out) / "model.pt").write_text("weights")
             return types.SimpleNamespace(model=Path(out) / "model.pt")
@@ -225,7 +225,7 @@ def test_the_strobenet_adapter_drives_the_package_entry_points(monkeypatch, tmp_
     train = TrainData(open_dataset(root), "laptop", "input", 2, 7, "smoke")
     adapter.fit(train, adapter.make_config("smoke"), tmp_path / "fit")
     assert record.trained == [{"data": root, "category": "laptop", "views": 2, "profile": "smoke", "seed": 7,
-                               "resume": False}]
+                               "resume": False, "ablation": None}]
     views = [{"rgb": np.zeros((3, 12, 16), np.float32)} for _ in range(2)]
     prediction = adapter.predict(views)
     assert record.calls == [[((3, 12, 16), np.float32)] * 2]
@@ -236,9 +236,9 @@ def test_the_strobenet_adapter_drives_the_package_entry_points(monkeypatch, tmp_
     again.load(TrainData(open_dataset(root), "laptop", "canonical", 2, 7, "smoke"), again.make_config("smoke"),
                tmp_path / "fit")
     assert again.predict(views).mesh.bounds[0][1] == pytest.approx(0.2, abs=0.01)
-    with pytest.raises(MethodUnavailableError, match="takes no ablation option yet"):
-        adapter.fit(TrainData(open_dataset(root), "laptop", "canonical", 2, 7, "smoke", ablation="no-consistency"),
-                    adapter.make_config("smoke"), tmp_path / "fit2")
+    adapter.fit(TrainData(open_dataset(root), "laptop", "canonical", 2, 7, "smoke", ablation="no-consistency"),
+                adapter.make_config("smoke"), tmp_path / "fit2")
+    assert record.trained[-1]["ablation"] == "no-consistency"
 
 
 def test_the_occnet_adapter_reports_its_fixed_view_count(monkeypatch, tmp_path):
@@ -268,3 +268,9 @@ def test_nodes_where_exactly_half_the_shapes_are_inside_count_as_inside():
     assert method.mesh.volume == pytest.approx(2 * (7 / 32) ** 3, rel=0.01)
     method._set(mean, volume, MeanShapeConfig(resolution=33, level=0.6), 2)
     assert len(method.mesh.faces) == 0
+
+
+def test_the_strobenet_adapter_offers_exactly_the_package_ablations():
+    from strobenet.train import ABLATIONS
+
+    assert sorted(get_method("strobenet").ablations) == sorted(ABLATIONS)

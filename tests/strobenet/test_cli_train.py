@@ -6,6 +6,7 @@ from click.testing import CliRunner
 
 from strobenet.api import load_model
 from strobenet.cli import main
+from strobenet.config import load_strobenet_profile
 from strobenet.training import load_checkpoint
 
 
@@ -15,8 +16,9 @@ def test_smoke_run_writes_stages_model_and_config(smoke_run):
         assert (smoke_run / stage / "losses.csv").is_file() and (smoke_run / stage / "losses.png").is_file()
     run = json.loads((smoke_run / "run.json").read_text())
     assert run["profile"]["name"] == "smoke" and run["data"]["category"] == "laptop" and run["seed"] == 0
-    assert run["schedule"] == {"stage1": 3, "end_to_end": 2}
-    assert load_checkpoint(smoke_run / "end_to_end" / "checkpoint.pt")["step"] == 2
+    profile = load_strobenet_profile("smoke")
+    assert run["schedule"] == {"stage1": profile.stage1_steps, "end_to_end": profile.end_to_end_steps}
+    assert load_checkpoint(smoke_run / "end_to_end" / "checkpoint.pt")["step"] == profile.end_to_end_steps
     model = load_model(smoke_run)
     assert model.config.category.name == "laptop" and model.config.image_size == (24, 32)
     torch.testing.assert_close(model.axis_prior, torch.tensor([[-1.0, 0.0, 0.0]]), atol=1e-4, rtol=0)

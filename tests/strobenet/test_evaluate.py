@@ -56,4 +56,6 @@ def test_evaluate_command_reports_model_and_baselines(smoke_run, tiny_dataset, t
         summary = report[name]["summary"]
         assert summary["items"] == 2 and 0 <= summary["iou"]["mean"] <= 1 and summary["nocs_l2"] > 0
     assert report["strobenet"]["summary"]["iou_mean_shape"]["n"] == 2
+    assert report["strobenet"]["summary"]["iou_mean_shape_tuned"]["n"] == 2
+    assert report["mean_shape"]["tuned_level"] in (0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5)
     assert "NOCS L2" in result.output and "mean shape" in result.output
