@@ -227,6 +227,11 @@ def run_benchmark(config: RunConfig, log: Callable[[str], None] = print) -> RunO
         if not dataset.instances(category, "test"):
             raise DatasetError(f"{dataset.root}: category {category!r} has no test instances to evaluate")
     manifest_sha = sha256_file(dataset.manifest_path)
+    poses, per_pose = (int(dataset.manifest["config"][k]) for k in ("poses", "views"))
+    images = poses * per_pose if profile.view_mode == "stroboscope" else per_pose
+    if views is not None and views > images:
+        raise ValueError(f"--views {views}: the dataset {dataset.root} has {images} image(s) per training sample "
+                         f"({profile.view_mode} views of {poses} pose(s) x {per_pose} view(s))")
 
     methods: dict[str, Method] = {}
     train_seconds, reused = 0.0, True
@@ -264,6 +269,16 @@ def run_benchmark(config: RunConfig, log: Callable[[str], None] = print) -> RunO
         report = {**common, "run_id": run_id, "eval_views": q, "date": date}
         unsupported = [c for c, m in methods.items() if m.num_views_supported is not None
                        and q not in m.num_views_supported]
+        if q > images:
+            note = (f"the dataset has {images} image(s) per test sample ({profile.view_mode} views of "
+                    f"{poses} pose(s) x {per_pose} view(s)); {q} view(s) not evaluated")
+            log(note)
+            report.update(status="unsupported", note=note, categories={},
+                          means={"cd": None, "cd_l1": None, "iou": None},
+                          wall_time_s={"train": train_seconds, "eval": 0.0}, samples=[])
+            write_report(report, path)
+            outcome.reports.append((q, path, report))
+            continue
         if unsupported:
             supported = methods[unsupported[0]].num_views_supported
             note = (f"{cls.name} cannot take {q} view(s) (it accepts {', '.join(map(str, supported))}); "

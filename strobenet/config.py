@@ -138,6 +138,10 @@ class StrobeNetConfig:
     local_features: bool = True
     """Ablation switch: False = the grid holds only point occupancy, no stage-1 features
     (the paper's "without local features")."""
+    voxel_offsets: bool = False
+    """Three more grid channels: the mean position of each voxel's points relative to the voxel
+    centre (not in the paper). At coarse grids a laptop lid is thinner than a voxel; these say
+    where in the voxel its surface lies (``strobenet.ifnet.voxelize``)."""
     posed_targets: bool = True
     """Also train stage 2 on the first view's articulation: the canonical points re-posed with
     that view's joint estimates must give the posed shape (the paper's network re-posing)."""
@@ -305,6 +309,23 @@ class Profile:
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+    def override(self, options: dict) -> Profile:
+        """This profile with ``options`` set: ``{"batch_size": 4, "model.voxel_offsets": True}``
+        (``model.<field>`` sets a :class:`StrobeNetConfig` field); unknown fields are refused."""
+        data, model = self.to_dict(), dict(self.model)
+        for key, value in options.items():
+            if key.startswith("model."):
+                model[key[len("model."):]] = value
+            elif key in data and key not in ("name", "model"):
+                data[key] = value
+            else:
+                valid = sorted(set(data) - {"name", "model"})
+                raise ValueError(f"profile {self.name!r}: unknown field {key!r} in --set; valid fields are "
+                                 f"{', '.join(valid)} and model.<StrobeNetConfig field>")
+        data["model"] = model
+        profile = Profile.from_dict(self.name, data)
+        return profile
 
     @classmethod
     def from_dict(cls, name: str, data: dict) -> Profile:

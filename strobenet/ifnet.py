@@ -23,18 +23,21 @@ from strobenet.config import StrobeNetConfig
 
 
 def voxelize(points: torch.Tensor, weights: torch.Tensor, features: torch.Tensor | None,
-             box: tuple, resolution: int) -> torch.Tensor:
+             box: tuple, resolution: int, offsets: bool = False) -> torch.Tensor:
     """Average point features into a grid.
 
     points (B, N, 3) NOCS frame; weights (B, N) in {0, 1} (0 = not a point, e.g. background
     pixels); features (B, N, C) or None; box ((x, y, z) low, (x, y, z) high); R = resolution.
-    Returns (B, 1 + C, R, R, R) float: occupancy, then mean features (0 in empty voxels).
+    Returns (B, 1 + C (+ 3), R, R, R) float: occupancy, then mean features (0 in empty voxels),
+    then with ``offsets`` the mean position of the voxel's points relative to its centre, in
+    voxels (-0.5..0.5): the sub-voxel place of a surface thinner than a voxel.
     Points outside the box are dropped. Differentiable with respect to ``features``.
     """
     b, n, _ = points.shape
     low = torch.as_tensor(box[0], dtype=points.dtype, device=points.device)
     high = torch.as_tensor(box[1], dtype=points.dtype, device=points.device)
-    cell = ((points.detach() - low) / (high - low) * resolution).floor().long()
+    scaled = (points.detach() - low) / (high - low) * resolution
+    cell = scaled.floor().long()
     inside = ((cell >= 0) & (cell < resolution)).all(-1) & (weights > 0)
     cell = cell.clamp(0, resolution - 1)
     flat = (cell[..., 0] * resolution + cell[..., 1]) * resolution + cell[..., 2]
@@ -48,6 +51,10 @@ def voxelize(points: torch.Tensor, weights: torch.Tensor, features: torch.Tensor
         summed = features.new_zeros(b * resolution ** 3, c).index_add_(0, flat, features.reshape(-1, c) * w[:, None])
         mean = summed / count.clamp_min(1.0)[:, None]
         channels += list(mean.unbind(-1))
+    if offsets:
+        within = (scaled - cell.to(scaled.dtype) - 0.5).reshape(-1, 3) * w[:, None]
+        summed = within.new_zeros(b * resolution ** 3, 3).index_add_(0, flat, within)
+        channels += list((summed / count.clamp_min(1.0)[:, None]).unbind(-1))
     grid = torch.stack(channels, dim=-1).reshape(b, resolution, resolution, resolution, -1)
     return grid.permute(0, 4, 1, 2, 3).contiguous()
 
@@ -61,12 +68,12 @@ def to_grid_coords(points: torch.Tensor, box: tuple) -> torch.Tensor:
 
 
 class IFNet(nn.Module):
-    """grid (B, 1 + C, R, R, R) and query points (B, M, 3) NOCS frame -> logits (B, M)."""
+    """grid (B, 1 + C (+ 3 offsets), R, R, R) and query points (B, M, 3) NOCS frame -> logits (B, M)."""
 
     def __init__(self, config: StrobeNetConfig):
         super().__init__()
         self.config = config
-        cin = 1 + (config.feature_channels if config.local_features else 0)
+        cin = self.input_channels
         widths = config.ifnet_widths
         self.blocks = nn.ModuleList()
         for i, w in enumerate(widths):
@@ -92,7 +99,8 @@ class IFNet(nn.Module):
 
     @property
     def input_channels(self) -> int:
-        return 1 + (self.config.feature_channels if self.config.local_features else 0)
+        c = self.config
+        return 1 + (c.feature_channels if c.local_features else 0) + (3 if c.voxel_offsets else 0)
 
     def encode(self, grid: torch.Tensor) -> list[torch.Tensor]:
         """The feature grids of every scale, the input first."""

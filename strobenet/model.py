@@ -119,7 +119,8 @@ class StrobeNet(nn.Module):
         """Union of points (B, N, 3) with weights (B, N) and features (B, N, C) -> (B, 1 + C', R^3)."""
         if not self.config.local_features:
             features = None
-        grid = voxelize(points, weights, features, self.config.grid_box, self.config.grid_resolution)
+        grid = voxelize(points, weights, features, self.config.grid_box, self.config.grid_resolution,
+                        offsets=self.config.voxel_offsets)
         return grid.contiguous(memory_format=torch.channels_last_3d) if self.channels_last else grid
 
     def occupancy_logits(self, grid: torch.Tensor, queries: torch.Tensor) -> torch.Tensor:

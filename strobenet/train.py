@@ -44,7 +44,8 @@ class TrainSummary:
 
 def train_strobenet(data: str | Path, category: str, views: int, profile: str | Profile, out: str | Path, *,
                     resume: bool = False, progress: bool = True, device: str = "auto", num_workers: int = 0,
-                    seed: int | None = None, ablation: str | None = None, log=print) -> TrainSummary:
+                    seed: int | None = None, ablation: str | None = None, overrides: dict | None = None,
+                    log=print) -> TrainSummary:
     """Train a StrobeNet for ``category`` on dataset ``data`` with ``views`` views per item.
 
     ablation: None, or one of :data:`ABLATIONS` (the paper's "without consistency loss" and
@@ -55,6 +56,8 @@ def train_strobenet(data: str | Path, category: str, views: int, profile: str | 
     from strobenet.model import StrobeNet
 
     profile = load_strobenet_profile(profile) if isinstance(profile, str) else profile
+    if overrides:
+        profile = profile.override(overrides)
     if ablation is not None and ablation not in ABLATIONS:
         raise ValueError(f"Unknown ablation {ablation!r}. Valid values are: {', '.join(ABLATIONS)}")
     if views < 1:
@@ -75,7 +78,7 @@ def train_strobenet(data: str | Path, category: str, views: int, profile: str | 
     schedule = profile.schedule(train_set.num_items)
     stats = category_statistics(dataset, spec)
     run = {
-        "profile": profile.to_dict(), "model": config.to_dict(),
+        "profile": profile.to_dict(), "profile_overrides": dict(overrides or {}), "model": config.to_dict(),
         "data": {"root": str(Path(data).resolve()), "config_hash": dataset.config_hash,
                  "format_version": dataset.format_version, "category": category, "views": views,
                  "train_items": train_set.num_items},
@@ -154,9 +157,12 @@ def train_strobenet(data: str | Path, category: str, views: int, profile: str | 
 @click.option("--seed", type=click.IntRange(0), default=None, help="Seed [default: the profile's].")
 @click.option("--ablation", type=click.Choice(sorted(ABLATIONS)), default=None,
               help="Train one of the paper's ablations instead of the full model.")
+@click.option("--set", "options", multiple=True, metavar="FIELD=VALUE",
+              help="Override a profile field (repeatable): batch_size=4, model.grid_resolution=48 (JSON values).")
 @click.option("--progress/--no-progress", default=True, show_default=True)
 @user_errors
-def train_command(data, category, views, profile, out, resume, device, num_workers, seed, ablation, progress):
+def train_command(data, category, views, profile, out, resume, device, num_workers, seed, ablation, options,
+                  progress):
     """Train StrobeNet on a rendered dataset: stage 1 alone, then end to end.
 
     Writes OUT/model.pt (what `strobenet reconstruct` loads), per-stage checkpoints, loss CSVs
@@ -169,10 +175,21 @@ def train_command(data, category, views, profile, out, resume, device, num_worke
       strobenet train --data data --category laptop --profile cpu --out runs/laptop --resume
       strobenet train --data data --category laptop --profile cpu --ablation no-local-features --out runs/nolf
       torchrun --nproc-per-node 2 -m strobenet.train --data data --category laptop --profile paper --out runs/p
+      torchrun --nproc-per-node 2 -m strobenet.train --data data --category laptop --profile cpu \\
+          --set batch_size=4 --set end_to_end_batch_size=4 --out runs/laptop   # same effective batch of 8
     """
+    overrides = {}
+    for item in options:
+        key, sep, text = item.partition("=")
+        if not sep or not key.strip():
+            raise click.BadParameter(f"expected FIELD=VALUE, got {item!r}", param_hint="--set")
+        try:
+            overrides[key.strip()] = json.loads(text)
+        except json.JSONDecodeError:
+            overrides[key.strip()] = text
     summary = train_strobenet(data, category, views, profile, out, resume=resume, progress=progress,
                               device=device, num_workers=num_workers, seed=seed, ablation=ablation,
-                              log=lambda s: click.echo(s, err=True))
+                              overrides=overrides, log=lambda s: click.echo(s, err=True))
     if int(os.environ.get("RANK", "0")) == 0:
         click.echo(f"model: {summary.model}")
 

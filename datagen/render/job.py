@@ -329,10 +329,12 @@ def render_instance(h5: h5py.File, ref: InstanceRef, config: RenderConfig, volum
             vg = g["views"]
             vg["rgb"][t, v] = rgb
             vg["depth"][t, v] = out.depth
-            vg["mask"][t, v] = mask
+            # stored dtypes converted here: HDF5's own float32 -> float16 and bool -> uint8
+            # conversions made these writes about 2x slower (measured, benchmark perf datagen)
+            vg["mask"][t, v] = mask.view(np.uint8)
             vg["part_ids"][t, v] = out.part_ids
-            vg["nocs"][t, v] = nocs
-            vg["naocs"][t, v] = naocs
+            vg["nocs"][t, v] = nocs.astype(np.float16)
+            vg["naocs"][t, v] = naocs.astype(np.float16)
             vg["intrinsics"][t, v] = view.camera.intrinsics
             vg["extrinsics"][t, v] = view.camera.extrinsics
             vg["joint_pivot_cam"][t, v] = pivots @ cam_from_nocs[:3, :3].T + cam_from_nocs[:3, 3]

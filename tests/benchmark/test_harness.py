@@ -105,6 +105,19 @@ def test_a_package_method_runs_through_the_same_harness(tmp_path, fake_data, mon
     assert len(package.trained) == 1 and outcome.outcomes == ["added", "added"]
 
 
+def test_view_counts_beyond_the_dataset_are_reported_not_crashed(tmp_path, fake_data, monkeypatch):
+    # fake_data: 2 poses x 2 views per instance, so stroboscope samples have at most 4 images
+    install_fake_package(monkeypatch, "strobenet")
+    outcome = run_benchmark(config(tmp_path, fake_data, method="strobenet", views=2, eval_views=(4, 5),
+                                   categories=("laptop",), method_options={}), log=lambda s: None)
+    statuses = {q: r["status"] for q, _, r in outcome.reports}
+    assert statuses == {4: "complete", 5: "unsupported"}
+    assert "has 4 image(s) per test sample" in outcome.reports[1][2]["note"]
+    with pytest.raises(ValueError, match="--views 5: the dataset .* has 4 image"):
+        run_benchmark(config(tmp_path, fake_data, method="strobenet", views=5, categories=("laptop",),
+                             method_options={}), log=lambda s: None)
+
+
 def test_a_fixed_view_count_method_reports_other_counts_as_unsupported(tmp_path, fake_data, monkeypatch):
     install_fake_package(monkeypatch, "baselines", num_views=2)
     outcome = run_benchmark(config(tmp_path, fake_data, method="occnet-c", views=2, eval_views=(1, 2),

@@ -1,3 +1,4 @@
+import pytest
 from click.testing import CliRunner
 
 from benchmark import suite as suite_module
@@ -50,3 +51,25 @@ def test_dry_run_prints_the_plan_and_an_estimate(tmp_path):
     assert "17 of 17 runs to do; about" in result.output and "1 category" in result.output
     bad = CliRunner().invoke(main, ["suite", "--profile", "huge", "--dry-run"])
     assert bad.exit_code == 2 and "Valid values are" in bad.output
+
+
+@pytest.mark.slow
+def test_the_smoke_suite_runs_every_real_method_into_tables_html_and_the_paper_comparison(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    result = CliRunner().invoke(main, ["suite", "--profile", "smoke", "--category", "laptop"])
+    assert result.exit_code == 0, result.output
+    assert sum(line.startswith("done ") for line in result.output.splitlines()) == 17
+    # the smoke dataset has 2 poses x 2 views: the scaling curve stops at 4 views, saying why
+    assert "5 view(s) not evaluated" in result.output
+    board = CliRunner().invoke(main, ["leaderboard"])
+    assert board.exit_code == 0, board.output
+    for title in ("Table 1", "Table 2", "Table 3", "View scaling"):
+        assert title in board.output
+    for method in ("mean-shape", "occnet-c", "occnet-f", "strobenet (no-local-features)"):
+        assert method in board.output
+    assert (tmp_path / "reports" / "index.html").is_file() and list((tmp_path / "reports" / "plots").glob("*.png"))
+    paper = CliRunner().invoke(main, ["compare-paper"])
+    assert paper.exit_code == 0 and "StrobeNet / OccNet-C" in paper.output and "0.713" in paper.output
+    again = CliRunner().invoke(main, ["suite", "--profile", "smoke", "--category", "laptop"])
+    assert again.exit_code == 0  # all finished: nothing is redone
+    assert sum(line.startswith("skipped ") for line in again.output.splitlines()) == 17

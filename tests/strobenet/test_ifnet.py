@@ -62,3 +62,24 @@ def test_ifnet_gives_one_logit_per_query_and_local_feature_ablation(laptop_spec)
         assert logits.shape == (2, 50)
         logits.sum().backward()
         assert all(p.grad is not None for p in net.parameters())
+
+
+def test_voxel_offsets_are_the_mean_point_place_within_each_voxel():
+    # R = 2 over the unit cube: voxel (0, 0, 0) spans [0, 0.5)^3, centre 0.25
+    points = torch.tensor([[[0.30, 0.25, 0.10], [0.40, 0.25, 0.20], [0.90, 0.90, 0.90], [0.1, 0.1, 0.1]]],
+                          dtype=torch.float64)
+    weights = torch.tensor([[1.0, 1.0, 1.0, 0.0]], dtype=torch.float64)  # the last is no point
+    grid = voxelize(points, weights, None, ((0, 0, 0), (1, 1, 1)), 2, offsets=True)
+    assert grid.shape == (1, 4, 2, 2, 2)
+    # mean of (0.3, 0.25, 0.1) and (0.4, 0.25, 0.2) = (0.35, 0.25, 0.15) -> (0.2, 0.0, -0.2) voxels
+    np.testing.assert_allclose(grid[0, 1:, 0, 0, 0].numpy(), [0.2, 0.0, -0.2], atol=1e-12)
+    np.testing.assert_allclose(grid[0, 1:, 1, 1, 1].numpy(), [0.3, 0.3, 0.3], atol=1e-12)
+    assert grid[0, 1:, 0, 1, 0].abs().sum() == 0 and grid[0, 0].sum() == 2  # empty voxels hold 0
+
+
+def test_ifnet_takes_the_offset_channels_when_configured(laptop_spec):
+    config = tiny_config(laptop_spec, voxel_offsets=True)
+    net = IFNet(config)
+    assert net.input_channels == 1 + config.feature_channels + 3
+    grid = torch.rand(2, net.input_channels, 8, 8, 8)
+    assert net(grid, torch.rand(2, 5, 3)).shape == (2, 5)
