@@ -198,8 +198,9 @@ def main(method, data, category, num_views, profile, out, resume, pretrained, pr
     passive_openmp()
     result = train_occnet(OccNetRun(method, data, category, num_views, profile, pretrained), out,
                           resume=resume, progress=progress)
-    click.echo(f"{method}: {result.steps} steps in {result.seconds:.1f} s, last loss "
-               f"{result.last_losses.get('loss', float('nan')):.4f}; checkpoint {result.checkpoint}")
+    if result.checkpoint is not None:  # under torchrun, rank 0 alone reports
+        click.echo(f"{method}: {result.steps} steps in {result.seconds:.1f} s, last loss "
+                   f"{result.last_losses.get('loss', float('nan')):.4f}; checkpoint {result.checkpoint}")
 
 
 if __name__ == "__main__":

@@ -269,20 +269,15 @@ def run_benchmark(config: RunConfig, log: Callable[[str], None] = print) -> RunO
         report = {**common, "run_id": run_id, "eval_views": q, "date": date}
         unsupported = [c for c, m in methods.items() if m.num_views_supported is not None
                        and q not in m.num_views_supported]
+        note = None
         if q > images:
             note = (f"the dataset has {images} image(s) per test sample ({profile.view_mode} views of "
                     f"{poses} pose(s) x {per_pose} view(s)); {q} view(s) not evaluated")
-            log(note)
-            report.update(status="unsupported", note=note, categories={},
-                          means={"cd": None, "cd_l1": None, "iou": None},
-                          wall_time_s={"train": train_seconds, "eval": 0.0}, samples=[])
-            write_report(report, path)
-            outcome.reports.append((q, path, report))
-            continue
-        if unsupported:
+        elif unsupported:
             supported = methods[unsupported[0]].num_views_supported
             note = (f"{cls.name} cannot take {q} view(s) (it accepts {', '.join(map(str, supported))}); "
                     "not evaluated")
+        if note is not None:
             log(note)
             report.update(status="unsupported", note=note, categories={},
                           means={"cd": None, "cd_l1": None, "iou": None},
