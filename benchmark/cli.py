@@ -60,6 +60,9 @@ def perf_datagen(category, instances, poses, views, workers, as_json):
     click.echo(f"  pipeline / bare       {figures['pipeline_over_bare']:8.2f}")
     click.echo(f"  without occupancy     {figures['no_occupancy_views_per_s']:8.1f} views/s  "
                f"({figures['no_occupancy_over_bare']:.2f} of bare)")
+    click.echo(f"  render+maps+storage   {figures['render_maps_storage_views_per_s']:8.1f} views/s  "
+               f"({figures['render_maps_storage_over_bare']:.2f} of bare; no asset loading, no occupancy)")
+    click.echo(f"  asset loading         {figures['asset_s_per_instance']:8.3f} s/instance (first includes the renderer)")
     click.echo(f"  occupancy             {figures['occupancy_s_per_pose']:8.3f} s/pose")
     click.echo(f"  storage               {figures['bytes_per_view'] / 1e3:8.1f} kB/view")
     click.echo(f"  peak memory           {figures['peak_rss_mb_main']:8.0f} MB main, "
@@ -331,8 +334,12 @@ def report_command(path):
 @click.option("--data-cache", type=click.Path(file_okay=False, path_type=Path), default=Path("data/benchmark"),
               show_default=True)
 @click.option("--workers", type=click.IntRange(min=1), default=1, show_default=True)
+@click.option("--tables", default=None, metavar="NAMES",
+              help="Only these parts of the plan: comma-separated table1, table2, table3, scaling.")
+@click.option("--views", "views_filter", default=None, metavar="COUNTS", callback=_counts_option,
+              help="Only runs that train on these view counts, e.g. 2 (mean-shape always runs).")
 @click.option("--dry-run", is_flag=True, help="Print the plan and an estimate of its time; run nothing.")
-def suite(profile, category, data, seed, reports, runs, data_cache, workers, dry_run):
+def suite(profile, category, data, seed, reports, runs, data_cache, workers, tables, views_filter, dry_run):
     """Run the paper's experiments (Tables 1-3 and the view-scaling curve) as a resumable plan.
 
     Killed at any point, the same command continues at the first unfinished run;
@@ -342,15 +349,17 @@ def suite(profile, category, data, seed, reports, runs, data_cache, workers, dry
     Examples:
       benchmark suite --profile cpu --category laptop --dry-run
       benchmark suite --profile cpu --category laptop
+      benchmark suite --profile cpu --category laptop --views 2 --tables table1,table2,scaling
     """
     from benchmark.harness import RunConfig
-    from benchmark.suite import estimate_minutes, load_state, plan_suite, run_suite
+    from benchmark.suite import estimate_minutes, load_state, plan_suite, run_suite, select_entries
     from datagen.cli_common import user_errors
 
     categories = None if category == "all" else tuple(c.strip() for c in category.split(",") if c.strip())
     base = RunConfig(method="strobenet", categories=categories, profile=profile, data=data, data_cache=data_cache,
                      runs_dir=runs, reports_dir=reports, seed=seed, workers=workers)
-    entries = plan_suite(base)
+    table_names = None if tables is None else tuple(t.strip() for t in tables.split(",") if t.strip())
+    entries = user_errors(select_entries)(plan_suite(base), table_names, views_filter)
     if dry_run:
         done = user_errors(load_state)(base)["done"]
         for entry in entries:
@@ -361,7 +370,8 @@ def suite(profile, category, data, seed, reports, runs, data_cache, workers, dry
         click.echo(f"{len(todo)} of {len(entries)} runs to do; about {estimate_minutes(todo, profile, n) / 60:.1f} h "
                    f"on this 2-core machine for {n} categor{'y' if n == 1 else 'ies'} (profile {profile})")
         return
-    results = user_errors(run_suite)(base, log=lambda line: click.echo(line, err=True))
+    results = user_errors(run_suite)(base, log=lambda line: click.echo(line, err=True), tables=table_names,
+                                     views=views_filter)
     for entry, status in results:
         click.echo(f"{status:<8} {entry.describe()}")
 

@@ -57,6 +57,11 @@ def datagen_perf(config: DatagenPerfConfig, out: Path | None = None) -> dict:
         # everything but occupancy, on worker time: render + maps + storage + asset loading
         "no_occupancy_views_per_s": views / ((busy - t["occupancy"]) / workers),
         "no_occupancy_over_bare": t["render"] / (busy - t["occupancy"]),
+        # the ratio: render + maps + storage against the render passes alone (asset
+        # loading, which includes each worker's one-time renderer start, and occupancy left out)
+        "render_maps_storage_views_per_s": views / ((t["render"] + t["maps"] + t["write"]) / workers),
+        "render_maps_storage_over_bare": t["render"] / (t["render"] + t["maps"] + t["write"]),
+        "asset_s_per_instance": t["asset"] / config.instances,
         "occupancy_s_per_pose": t["occupancy"] / poses,
         "bytes_per_view": result.manifest["totals"]["bytes"] / views,
         "stage_seconds": t,

@@ -74,6 +74,29 @@ def plan_suite(base: RunConfig) -> list[SuiteEntry]:
     return entries
 
 
+TABLES = ("table1", "table2", "table3", "scaling")
+
+
+def select_entries(entries: list[SuiteEntry], tables=None, views=None) -> list[SuiteEntry]:
+    """The entries of ``tables`` (names of :data:`TABLES`) whose training view count is in
+    ``views`` (mean-shape, which trains on no views, always stays); None keeps all. An entry
+    whose shared fit belonged to a dropped entry fits itself (for the estimate)."""
+    if tables is not None:
+        unknown = sorted(set(tables) - set(TABLES))
+        if unknown:
+            raise ValueError(f"Unknown table(s) {', '.join(unknown)}. Valid values are: {', '.join(TABLES)}")
+    kept = [e for e in entries if (tables is None or e.table in tables)
+            and (views is None or e.config.views is None or e.config.views in views)]
+    fitted, out = set(), []
+    for entry in kept:
+        c = entry.config
+        fit = (c.method, c.views, c.ablation, c.setting if c.method.startswith("occnet") or c.method == "mean-shape"
+               else None)
+        out.append(replace(entry, fits=fit not in fitted))
+        fitted.add(fit)
+    return out
+
+
 def estimate_minutes(entries: list[SuiteEntry], profile: str, categories: int) -> float:
     fits = FIT_MINUTES.get(profile, FIT_MINUTES["cpu"])
     total = 0.0
@@ -99,11 +122,13 @@ def load_state(base: RunConfig) -> dict:
         raise ValueError(f"{path}: corrupted suite state ({error}); delete it to start the suite again") from error
 
 
-def run_suite(base: RunConfig, log: Callable[[str], None] = print) -> list[tuple[SuiteEntry, str]]:
-    """Run every unfinished entry in order; returns (entry, "done" | "skipped" | error text)."""
+def run_suite(base: RunConfig, log: Callable[[str], None] = print, tables=None, views=None
+              ) -> list[tuple[SuiteEntry, str]]:
+    """Run every unfinished entry (of ``tables`` / ``views``, see :func:`select_entries`) in
+    order; returns (entry, "done" | "skipped" | error text)."""
     state = load_state(base)
     results = []
-    for entry in plan_suite(base):
+    for entry in select_entries(plan_suite(base), tables, views):
         if entry.key in state["done"]:
             results.append((entry, "skipped"))
             continue

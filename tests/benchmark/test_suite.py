@@ -1,10 +1,12 @@
+from dataclasses import replace
+
 import pytest
 from click.testing import CliRunner
 
 from benchmark import suite as suite_module
 from benchmark.cli import main
 from benchmark.harness import RunConfig
-from benchmark.suite import plan_suite, run_suite
+from benchmark.suite import plan_suite, run_suite, select_entries
 
 
 def test_plan_covers_the_papers_tables():
@@ -73,3 +75,22 @@ def test_the_smoke_suite_runs_every_real_method_into_tables_html_and_the_paper_c
     again = CliRunner().invoke(main, ["suite", "--profile", "smoke", "--category", "laptop"])
     assert again.exit_code == 0  # all finished: nothing is redone
     assert sum(line.startswith("skipped ") for line in again.output.splitlines()) == 17
+
+
+def test_a_selection_keeps_the_chosen_tables_and_view_counts_and_refits_what_it_no_longer_shares():
+    entries = plan_suite(RunConfig(method="strobenet", profile="smoke"))
+    chosen = select_entries(entries, tables=("table2", "scaling"), views=(2,))
+    described = [(e.table, e.config.method, e.config.views, e.fits) for e in chosen]
+    # table2's StrobeNet shares Table 1's canonical fit, which is not selected: it fits now
+    assert described == [("table2", "mean-shape", None, True), ("table2", "strobenet", 2, True),
+                         ("table2", "occnet-f", 2, True), ("scaling", "strobenet", 2, False)]
+    assert select_entries(entries) == [replace(e, fits=e.fits) for e in entries]
+    with pytest.raises(ValueError, match="Unknown table.*Valid values are: table1, table2, table3, scaling"):
+        select_entries(entries, tables=("table4",))
+
+
+def test_dry_run_of_a_selection(tmp_path):
+    result = CliRunner().invoke(main, ["suite", "--profile", "cpu", "--category", "laptop", "--views", "2",
+                                       "--tables", "table1,scaling", "--dry-run", "--reports", str(tmp_path)])
+    assert result.exit_code == 0, result.output
+    assert result.output.count("[todo]") == 4 and "4 of 4 runs to do" in result.output
