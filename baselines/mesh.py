@@ -1,11 +1,10 @@
 """Meshes from an occupancy function: a dense grid of batched queries, then marching cubes.
 
 :func:`extract_mesh` evaluates occupancy logits on a grid over an axis-aligned box
-(the padded NOCS cube for canonical shapes, the category's posed volume for posed ones),
-pads the grid by one cell of "outside" so surfaces cut by the box are closed (on the box's
-faces), and runs
-scikit-image's marching cubes at probability 0.5 (logit 0). Vertices come back in the
-frame of the query points (NOCS), faces wound so that normals point outwards.
+(the padded NOCS cube for canonical shapes, the category's posed volume for posed ones)
+and takes its closed surface at probability 0.5 (logit 0) with the shared extractor,
+``datagen.meshing.iso_surface``. Vertices come back in the frame of the query points
+(NOCS), faces wound so that normals point outwards.
 """
 
 from __future__ import annotations
@@ -15,10 +14,10 @@ from collections.abc import Callable
 import numpy as np
 import trimesh
 
+from datagen.meshing import box_grid, iso_surface
+
 #: Probability 0.5, the iso-level of the paper and OccNet, as a logit.
 ISO_LOGIT = 0.0
-#: Logit written into the one-cell border around the grid: certainly outside.
-OUTSIDE_LOGIT = -1e6
 
 
 def grid_points(low, high, resolution: int) -> tuple[np.ndarray, tuple[int, int, int], np.ndarray]:
@@ -35,8 +34,7 @@ def grid_points(low, high, resolution: int) -> tuple[np.ndarray, tuple[int, int,
         raise ValueError(f"resolution must be >= 2 grid points, got {resolution}")
     extent = high - low
     counts = np.maximum(np.round(extent / extent.max() * (resolution - 1)).astype(int) + 1, 2)
-    axes = [np.linspace(low[i], high[i], counts[i]) for i in range(3)]
-    points = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3).astype(np.float32)
+    points = box_grid(low, high, counts).astype(np.float32)
     return points, (int(counts[0]), int(counts[1]), int(counts[2])), extent / (counts - 1)
 
 
@@ -51,26 +49,11 @@ def extract_mesh(logits_fn: Callable[[np.ndarray], np.ndarray], low, high, resol
     """
     if batch_points < 1:
         raise ValueError(f"batch_points must be >= 1, got {batch_points}")
-    from skimage.measure import marching_cubes
-
-    points, shape, spacing = grid_points(low, high, resolution)
+    points, shape, _ = grid_points(low, high, resolution)
     values = np.empty(len(points), dtype=np.float32)
     for start in range(0, len(points), batch_points):
         chunk = np.asarray(logits_fn(points[start:start + batch_points]), dtype=np.float32).reshape(-1)
         if len(chunk) != min(batch_points, len(points) - start):
             raise ValueError(f"logits_fn returned {len(chunk)} values for {min(batch_points, len(points) - start)} points")
         values[start:start + len(chunk)] = chunk
-    grid = np.pad(values.reshape(shape), 1, constant_values=OUTSIDE_LOGIT)
-    if not grid.max() > ISO_LOGIT:
-        return trimesh.Trimesh(np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64), process=False)
-    # "ascent": values grow towards the inside, so faces are wound with outward normals.
-    vertices, faces, _, _ = marching_cubes(grid, level=ISO_LOGIT, spacing=tuple(spacing),
-                                           gradient_direction="ascent")
-    vertices = vertices + np.asarray(low, dtype=np.float64) - spacing  # undo the one-cell pad
-    # Where the surface is cut by the box, vertices sit a hair (1/1e6 of a cell) outside it, and
-    # nearly coincide without merging; clamping them onto the box faces and merging closes the mesh.
-    vertices = np.clip(vertices, low, high)
-    mesh = trimesh.Trimesh(vertices, faces, process=True)
-    mesh.update_faces(mesh.nondegenerate_faces())
-    mesh.remove_unreferenced_vertices()
-    return mesh
+    return iso_surface(values.reshape(shape), low, high, ISO_LOGIT)

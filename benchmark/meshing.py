@@ -1,9 +1,8 @@
-"""Occupancy grids -> meshes by marching cubes (scikit-image), in the NOCS frame.
+"""Occupancy grids -> meshes, in the NOCS frame (the extractor is ``datagen.meshing.iso_surface``).
 
 Used by the mean-shape baseline and for methods whose prediction is an occupancy
 function (the benchmark meshes it to sample its surface for Chamfer distances).
-The grid is padded with one layer of "outside" so a shape touching the volume's
-boundary still gives a closed mesh, capped on the boundary.
+A shape touching the volume's boundary still gives a closed mesh, capped on the boundary.
 """
 
 from __future__ import annotations
@@ -12,6 +11,7 @@ import numpy as np
 import trimesh
 
 from benchmark.metrics.iou import OCCUPANCY_THRESHOLD, OccupancyFunction, check_volume, inside
+from datagen.meshing import box_grid, iso_surface
 
 #: Points per call of an occupancy function while filling a grid (bounds its memory).
 QUERY_BATCH = 262_144
@@ -23,31 +23,16 @@ def grid_points(volume, resolution: int) -> np.ndarray:
     low, high = check_volume(volume)
     if isinstance(resolution, bool) or not isinstance(resolution, int | np.integer) or resolution < 2:
         raise ValueError(f"expected a grid resolution >= 2, got {resolution!r}")
-    axes = [np.linspace(low[d], high[d], int(resolution)) for d in range(3)]
-    return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+    return box_grid(low, high, int(resolution))
 
 
 def mesh_from_grid(values: np.ndarray, volume, level: float = OCCUPANCY_THRESHOLD) -> trimesh.Trimesh:
-    """The ``level`` iso-surface of ``values`` (R, R, R) sampled at :func:`grid_points` of ``volume``.
-
-    Returns an empty mesh when the grid never crosses ``level``.
-    """
-    from skimage.measure import marching_cubes
-
+    """The ``level`` iso-surface of ``values`` (R, R, R) sampled at :func:`grid_points` of ``volume``
+    (``datagen.meshing.iso_surface``). Returns an empty mesh when no node is above ``level``."""
     values = np.asarray(values, dtype=np.float64)
     if values.ndim != 3 or len(set(values.shape)) != 1 or values.shape[0] < 2:
         raise ValueError(f"expected a cubic grid of shape (R, R, R) with R >= 2, got {values.shape}")
-    low, high = check_volume(volume)
-    if not (values.min() < level < values.max()):
-        return trimesh.Trimesh(np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64), process=False)
-    spacing = (high - low) / (values.shape[0] - 1)
-    padded = np.pad(values, 1, mode="constant", constant_values=min(values.min(), level - 1.0))
-    vertices, faces, _, _ = marching_cubes(padded, level=level, spacing=tuple(spacing))
-    # Undo the padding layer, move to the volume's corner, and put the caps closing a shape cut by the
-    # volume's boundary (vertices interpolated into the padding) on that boundary.
-    vertices = np.clip(vertices - spacing + low, low, high)
-    # skimage orients faces for a field increasing outwards; occupancy increases inwards.
-    return trimesh.Trimesh(vertices, faces[:, ::-1], process=False)
+    return iso_surface(values, *check_volume(volume), level)
 
 
 def occupancy_grid(shape, volume, resolution: int) -> np.ndarray:

@@ -19,6 +19,7 @@ import numpy as np
 import trimesh
 
 from datagen.frames import JointLabel, articulate_points, repose_labels
+from datagen.meshing import box_grid, iso_surface
 
 #: Part colours (RGB 0-255) by part id; 0 = background. Cycled for more parts.
 PART_COLORS = np.array([[90, 90, 90], [66, 135, 245], [245, 130, 48], [60, 180, 75], [230, 25, 75],
@@ -33,29 +34,15 @@ def part_colors(part_ids: np.ndarray) -> np.ndarray:
 
 def grid_points(box: tuple, resolution: int) -> np.ndarray:
     """(R^3, 3) float32 sample points: ``resolution`` per axis from low to high inclusive, x slowest."""
-    low, high = (np.asarray(v, dtype=np.float64) for v in box)
-    axes = [np.linspace(low[i], high[i], resolution) for i in range(3)]
-    return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3).astype(np.float32)
+    return box_grid(*box, resolution).astype(np.float32)
 
 
 def occupancy_mesh(probabilities: Callable[[np.ndarray], np.ndarray], box: tuple, resolution: int,
                    threshold: float = 0.5) -> trimesh.Trimesh:
-    """Marching cubes of ``probabilities`` (M, 3) -> (M,) sampled on a ``resolution``^3 grid over
-    ``box`` at level ``threshold``. The grid is padded with empty samples, so the mesh is closed
-    where the shape touches the box. An empty mesh when nothing is inside."""
-    from skimage.measure import marching_cubes
-
-    low, high = (np.asarray(v, dtype=np.float64) for v in box)
+    """The closed ``threshold`` surface of ``probabilities`` (M, 3) -> (M,) sampled on a
+    ``resolution``^3 grid over ``box`` (``datagen.meshing.iso_surface``); empty when nothing is inside."""
     values = np.asarray(probabilities(grid_points(box, resolution)), dtype=np.float32)
-    volume = np.pad(values.reshape(resolution, resolution, resolution), 1, constant_values=0.0)
-    if volume.max() <= threshold or volume.min() >= threshold:
-        return trimesh.Trimesh(np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64), process=False)
-    spacing = (high - low) / (resolution - 1)
-    vertices, faces, _, _ = marching_cubes(volume, level=threshold, spacing=tuple(spacing))
-    vertices = vertices + low - spacing  # undo the padding
-    # skimage orients faces for increasing values inside-out here (occupancy rises inwards)
-    mesh = trimesh.Trimesh(vertices, faces[:, ::-1], process=True)
-    return mesh
+    return iso_surface(values.reshape((resolution,) * 3), *box, threshold)
 
 
 def skin(vertices: np.ndarray, points: np.ndarray, point_parts: np.ndarray) -> np.ndarray:
