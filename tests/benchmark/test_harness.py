@@ -28,7 +28,8 @@ def test_mean_shape_end_to_end_on_a_real_render(tmp_path, rendered_data):
     for stats in report["categories"].values():
         assert stats["iou"]["n"] == 2  # smoke: at most 4 samples; here 1 test instance x 2 poses
         assert 0 <= stats["iou"]["mean"] <= 100
-    assert report["train_views"] is None and report["method"]["config"] == {"resolution": 24, "level": 0.5}
+    assert report["train_views"] is None
+    assert report["method"]["config"] == {"resolution": 24, "level": 0.5, "tune_level": True}
     assert len(report["samples"]) == 4 and report["status"] == "complete"
     board = read_leaderboard(outcome.leaderboard)
     assert [e["method"] for e in board["entries"]] == ["mean-shape"]

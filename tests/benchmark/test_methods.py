@@ -10,7 +10,7 @@ import pytest
 import trimesh
 
 from benchmark.adapters import PackageAdapter
-from benchmark.mean_shape import FIT_FILE, MeanShape, MeanShapeConfig
+from benchmark.mean_shape import FIT_FILE, MeanShape, MeanShapeConfig, tune_level
 from benchmark.methods import (
     Method,
     MethodUnavailableError,
@@ -80,7 +80,7 @@ def test_prediction_checks_its_fields():
 
 def test_unknown_method_options_list_the_valid_ones():
     with pytest.raises(ValueError, match="Unknown option.* grid for method 'mean-shape'. Valid values are: "
-                                         "resolution, level"):
+                                         "resolution, level, tune_level"):
         MeanShape().make_config("smoke", {"grid": 3})
     with pytest.raises(ValueError, match="resolution must be an integer >= 2"):
         MeanShape().make_config("smoke", {"resolution": 1})
@@ -116,6 +116,21 @@ def test_the_mean_shape_averages_every_instance(tmp_path):
         assert method.shapes == shapes
         assert method.mean.min() >= 0 and method.mean.max() <= 1
         assert set(np.unique(np.round(method.mean * shapes, 6))) <= set(range(shapes + 1))
+
+
+def test_the_tuned_level_fits_thin_shapes_that_a_majority_vote_loses():
+    # four thin slabs at different heights: no node is inside more than a quarter of them, so the
+    # 0.5 majority is empty (IoU 0) while the level 0.25 mesh (their union) scores 1/4 on each
+    n = 16
+    grid = np.zeros((4, n, n, n), dtype=bool)
+    for k in range(4):
+        grid[k, 4:12, 4:12, 4 + 2 * k] = True
+    flat = grid.reshape(4, -1)
+    mean = flat.mean(axis=0)
+    assert mean.max() == 0.25
+    assert tune_level(mean, [np.packbits(s) for s in flat], 0.5) == 0.25
+    one = tune_level(flat[0].astype(float), [np.packbits(flat[0])], 0.5)
+    assert one == 0.5  # a perfect fit at every level: the tie goes to the default
 
 
 def test_a_corrupt_or_foreign_mean_shape_fit_is_refused(tmp_path):
@@ -263,10 +278,10 @@ def test_nodes_where_exactly_half_the_shapes_are_inside_count_as_inside():
     second = np.all((points > 0.55) & (points < 0.8), axis=1)
     mean = ((first.astype(float) + second) / 2).reshape(33, 33, 33)
     method = MeanShape()
-    method._set(mean, volume, MeanShapeConfig(resolution=33), 2)
+    method._set(mean, volume, 0.5, 2)
     # inside nodes span 7 grid steps per axis; the level sits just below 0.5, so the surface hugs them
     assert method.mesh.volume == pytest.approx(2 * (7 / 32) ** 3, rel=0.01)
-    method._set(mean, volume, MeanShapeConfig(resolution=33, level=0.6), 2)
+    method._set(mean, volume, 0.6, 2)
     assert len(method.mesh.faces) == 0
 
 
