@@ -36,11 +36,11 @@ from benchmark.report import (
     hardware,
     now_iso,
     read_json,
-    sha256_file,
     write_report,
 )
 from datagen.reader import MANIFEST_NAME, Dataset, DatasetError, open_dataset
 from datagen.seeding import rng_for
+from datagen.verify import sha256_of
 
 FIT_RECORD = "fit.json"
 
@@ -100,7 +100,7 @@ def check_shards(dataset: Dataset, categories: list[str]) -> None:
         if size != shard.bytes:
             raise DatasetError(f"{path}: {size} bytes, the manifest says {shard.bytes} (truncated or replaced?); "
                                f"run `datagen verify {dataset.root}`")
-        if sha256_file(path) != shard.sha256:
+        if sha256_of(path) != shard.sha256:
             raise DatasetError(f"{path}: sha256 differs from the manifest's (corrupt or edited shard); "
                                f"run `datagen verify {dataset.root}`")
 
@@ -226,7 +226,7 @@ def run_benchmark(config: RunConfig, log: Callable[[str], None] = print) -> RunO
     for category in categories:
         if not dataset.instances(category, "test"):
             raise DatasetError(f"{dataset.root}: category {category!r} has no test instances to evaluate")
-    manifest_sha = sha256_file(dataset.manifest_path)
+    manifest_sha = sha256_of(dataset.manifest_path)
     poses, per_pose = (int(dataset.manifest["config"][k]) for k in ("poses", "views"))
     images = poses * per_pose if profile.view_mode == "stroboscope" else per_pose
     if views is not None and views > images:

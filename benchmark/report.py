@@ -97,14 +97,6 @@ def config_hash(data) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def sha256_file(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
-
-
 def code_version(root: Path | None = None) -> str:
     """The git commit of the code (``git rev-parse HEAD`` in the package's folder), or "unknown"."""
     root = Path(root) if root else Path(__file__).resolve().parents[1]

@@ -20,6 +20,7 @@ import trimesh
 
 from datagen.frames import JointLabel, articulate_points, repose_labels
 from datagen.meshing import box_grid, iso_surface
+from datagen.procedural.asset import urdf_joint
 
 #: Part colours (RGB 0-255) by part id; 0 = background. Cycled for more parts.
 PART_COLORS = np.array([[90, 90, 90], [66, 135, 245], [245, 130, 48], [60, 180, 75], [230, 25, 75],
@@ -133,17 +134,8 @@ def write_urdf(folder: str | Path, name: str, part_names: Sequence[str], part_me
                       f'    <collision><origin xyz="{offset}" rpy="0 0 0"/>{geometry}</collision>']
         lines.append("  </link>")
     for joint, (lower, upper) in zip(joints, limits, strict=True):
-        axis = np.asarray(joint.axis, dtype=np.float64)
-        axis = axis / max(np.linalg.norm(axis), 1e-12)
-        lines += [
-            f'  <joint name={quoteattr(joint.name)} type="{joint.type}">',
-            f"    <parent link={quoteattr(part_names[joint.parent - 1])}/>",
-            f"    <child link={quoteattr(part_names[joint.child - 1])}/>",
-            f'    <origin xyz="{vec(origin[joint.child] - origin[joint.parent])}" rpy="0 0 0"/>',
-            f'    <axis xyz="{vec(axis)}"/>',
-            f'    <limit lower="{num(lower)}" upper="{num(upper)}" effort="10" velocity="1"/>',
-            "  </joint>",
-        ]
+        lines += urdf_joint(joint.name, joint.type, part_names[joint.parent - 1], part_names[joint.child - 1],
+                            origin[joint.child] - origin[joint.parent], joint.axis, lower, upper)
     lines.append("</robot>")
     path = folder / f"{name}.urdf"
     path.write_text("\n".join(lines) + "\n")

@@ -96,6 +96,23 @@ def _vec(v) -> str:
     return " ".join(_num(x) for x in v)
 
 
+def urdf_joint(name: str, type_: str, parent: str, child: str, origin, axis, lower: float, upper: float
+               ) -> list[str]:
+    """The lines of one URDF ``<joint>``: ``origin`` (3,) the child frame in the parent's (identity
+    rotation), ``axis`` (3,) normalised here, limits in the joint's unit (radians / metres)."""
+    axis = np.asarray(axis, dtype=np.float64)
+    axis = axis / max(np.linalg.norm(axis), 1e-12)
+    return [
+        f'  <joint name={quoteattr(name)} type="{type_}">',
+        f"    <parent link={quoteattr(parent)}/>",
+        f"    <child link={quoteattr(child)}/>",
+        f'    <origin xyz="{_vec(origin)}" rpy="0 0 0"/>',
+        f'    <axis xyz="{_vec(axis)}"/>',
+        f'    <limit lower="{_num(lower)}" upper="{_num(upper)}" effort="10" velocity="1"/>',
+        "  </joint>",
+    ]
+
+
 def write_asset(spec: AssetSpec, folder: str | Path) -> Path:
     """Write ``spec`` as a URDF asset folder; returns the URDF path.
 
@@ -128,18 +145,8 @@ def write_asset(spec: AssetSpec, folder: str | Path) -> Path:
             "  </link>",
         ]
     for joint in spec.joints:
-        axis = np.asarray(joint.axis, dtype=np.float64)
-        axis = axis / np.linalg.norm(axis)
-        xyz = pivot[joint.child] - pivot[joint.parent]
-        lines += [
-            f'  <joint name={quoteattr(joint.name)} type="{joint.type}">',
-            f"    <parent link={quoteattr(joint.parent)}/>",
-            f"    <child link={quoteattr(joint.child)}/>",
-            f'    <origin xyz="{_vec(xyz)}" rpy="0 0 0"/>',
-            f'    <axis xyz="{_vec(axis)}"/>',
-            f'    <limit lower="{_num(joint.lower)}" upper="{_num(joint.upper)}" effort="10" velocity="1"/>',
-            "  </joint>",
-        ]
+        lines += urdf_joint(joint.name, joint.type, joint.parent, joint.child,
+                            pivot[joint.child] - pivot[joint.parent], joint.axis, joint.lower, joint.upper)
     lines.append("</robot>")
     urdf = folder / f"{spec.name}.urdf"
     urdf.write_text("\n".join(lines) + "\n")
