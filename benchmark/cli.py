@@ -118,18 +118,9 @@ def _counts_option(ctx, param, value):
 
 
 def _options_option(ctx, param, values):
-    import json
+    from datagen.cli_common import parse_assignments
 
-    options = {}
-    for item in values:
-        key, sep, text = item.partition("=")
-        if not sep or not key.strip():
-            raise click.BadParameter(f"expected FIELD=VALUE, got {item!r}", ctx=ctx, param=param)
-        try:
-            options[key.strip()] = json.loads(text)
-        except json.JSONDecodeError:
-            options[key.strip()] = text
-    return options
+    return parse_assignments(values, "--set")
 
 
 @main.command("run")

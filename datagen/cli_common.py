@@ -46,3 +46,20 @@ def split_names(value: str, valid: list[str], param_hint: str) -> tuple[str, ...
             param_hint=param_hint,
         )
     return tuple(names)
+
+
+def parse_assignments(values, param_hint: str) -> dict:
+    """``FIELD=VALUE`` options -> {field: value}, each value parsed as JSON when it is JSON
+    (``4``, ``true``, ``[1, 2]``) and kept as text otherwise."""
+    import json
+
+    options = {}
+    for item in values:
+        key, sep, text = item.partition("=")
+        if not sep or not key.strip():
+            raise click.BadParameter(f"expected FIELD=VALUE, got {item!r}", param_hint=param_hint)
+        try:
+            options[key.strip()] = json.loads(text)
+        except json.JSONDecodeError:
+            options[key.strip()] = text
+    return options

@@ -23,7 +23,7 @@ from pathlib import Path
 import click
 import torch
 
-from datagen.cli_common import user_errors
+from datagen.cli_common import parse_assignments, user_errors
 from strobenet.config import CategorySpec, Profile, load_strobenet_profile
 from strobenet.training import CHECKPOINT_NAME, TrainConfig, train
 
@@ -178,15 +178,7 @@ def train_command(data, category, views, profile, out, resume, device, num_worke
       torchrun --nproc-per-node 2 -m strobenet.train --data data --category laptop --profile cpu \\
           --set batch_size=4 --set end_to_end_batch_size=4 --out runs/laptop   # same effective batch of 8
     """
-    overrides = {}
-    for item in options:
-        key, sep, text = item.partition("=")
-        if not sep or not key.strip():
-            raise click.BadParameter(f"expected FIELD=VALUE, got {item!r}", param_hint="--set")
-        try:
-            overrides[key.strip()] = json.loads(text)
-        except json.JSONDecodeError:
-            overrides[key.strip()] = text
+    overrides = parse_assignments(options, "--set")
     summary = train_strobenet(data, category, views, profile, out, resume=resume, progress=progress,
                               device=device, num_workers=num_workers, seed=seed, ablation=ablation,
                               overrides=overrides, log=lambda s: click.echo(s, err=True))

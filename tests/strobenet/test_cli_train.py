@@ -71,3 +71,15 @@ def test_ablations_are_known_by_name(tiny_dataset, tmp_path):
     assert set(ABLATIONS) == {"no-consistency", "no-local-features"}
     with pytest.raises(ValueError, match="Unknown ablation 'no-joints'. Valid values are: no-consistency"):
         train_strobenet(tiny_dataset, "laptop", 2, "smoke", tmp_path / "r", ablation="no-joints")
+
+
+def test_set_overrides_profile_fields_and_records_them(tiny_dataset, tmp_path):
+    base = ["train", "--data", str(tiny_dataset), "--category", "laptop", "--profile", "smoke", "--no-progress"]
+    result = CliRunner().invoke(main, [*base, "--out", str(tmp_path / "run"), "--set", "stage1_steps=2",
+                                       "--set", "end_to_end_steps=1", "--set", "model.voxel_offsets=true"])
+    assert result.exit_code == 0, result.output
+    run = json.loads((tmp_path / "run" / "run.json").read_text())
+    assert run["schedule"] == {"stage1": 2, "end_to_end": 1} and run["model"]["voxel_offsets"] is True
+    assert run["profile_overrides"] == {"stage1_steps": 2, "end_to_end_steps": 1, "model.voxel_offsets": True}
+    bad = CliRunner().invoke(main, [*base, "--out", str(tmp_path / "bad"), "--set", "bogus=1"])
+    assert bad.exit_code == 2 and "unknown field 'bogus'" in bad.output
