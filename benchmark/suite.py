@@ -33,6 +33,8 @@ FIT_MINUTES = {"smoke": {"strobenet": 0.3, "occnet": 0.2, "mean-shape": 0.1},
                "cpu": {"strobenet": 30.0, "occnet": 20.0, "mean-shape": 0.3},
                "paper": {"strobenet": 3000.0, "occnet": 1500.0, "mean-shape": 2.0}}
 EVAL_MINUTES = {"smoke": 0.2, "cpu": 2.0, "paper": 30.0}
+#: RunConfig fields that change how a run works, not what it measures.
+OPERATIONAL_FIELDS = ("workers", "gallery", "verify")
 
 
 @dataclass(frozen=True)
@@ -43,7 +45,10 @@ class SuiteEntry:
 
     @property
     def key(self) -> str:
-        text = json.dumps(asdict(self.config), sort_keys=True, default=str)
+        """Identifies the entry's result: operational options (render processes, gallery PNGs,
+        full verification) are left out, so resuming with other ones skips what is done."""
+        fields = {k: v for k, v in asdict(self.config).items() if k not in OPERATIONAL_FIELDS}
+        text = json.dumps(fields, sort_keys=True, default=str)
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
     def describe(self) -> str:

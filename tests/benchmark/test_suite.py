@@ -45,6 +45,18 @@ def test_killed_suite_resumes_at_the_first_unfinished_run(tmp_path, monkeypatch)
     assert all(status == "done" for _, status in results[2:])
 
 
+def test_resuming_with_other_operational_options_skips_finished_runs(tmp_path, monkeypatch):
+    calls = []
+    monkeypatch.setattr(suite_module, "run_benchmark", lambda config, log=print: calls.append(config))
+    base = RunConfig(method="strobenet", profile="smoke", reports_dir=tmp_path, workers=2)
+    run_suite(base, log=lambda s: None, tables=("table3",))
+    assert len(calls) == 2
+    results = run_suite(replace(base, workers=1, gallery=True), log=lambda s: None, tables=("table3",))
+    assert [status for _, status in results] == ["skipped", "skipped"] and len(calls) == 2
+    results = run_suite(replace(base, seed=1), log=lambda s: None, tables=("table3",))
+    assert [status for _, status in results] == ["done", "done"]  # another seed is another result
+
+
 def test_dry_run_prints_the_plan_and_an_estimate(tmp_path):
     result = CliRunner().invoke(main, ["suite", "--profile", "cpu", "--category", "laptop", "--dry-run",
                                        "--reports", str(tmp_path)])
