@@ -117,6 +117,11 @@ class StrobeNetAdapter(PackageAdapter):
         self.model = self.entry("strobenet.api", "load_model")(Path(out_dir) / MODEL_FOLDER)
         self.setting = train_data.setting
 
+    @property
+    def fitted(self) -> dict:
+        level = getattr(getattr(self.model, "config", None), "mesh_threshold", None)  # set by `strobenet calibrate`
+        return {} if level is None else {"mesh_threshold": float(level)}
+
     def predict(self, views: list[View]) -> Prediction:
         if self.model is None:
             raise RuntimeError("strobenet: predict() before fit() or load()")

@@ -253,7 +253,8 @@ def run_benchmark(config: RunConfig, log: Callable[[str], None] = print) -> RunO
     common = {
         "schema_version": SCHEMA_VERSION,
         "method": {"name": cls.name, "config": asdict(method_config), "config_hash": config_hash(asdict(method_config)),
-                   "ablation": config.ablation},
+                   "ablation": config.ablation,
+                   "fitted": {category: method.fitted for category, method in methods.items()}},
         "profile": profile.to_dict(), "code_version": code_version(),
         "dataset": {"root": str(dataset.root), "manifest_sha256": manifest_sha,
                     "format_version": dataset.format_version, "config_hash": dataset.config_hash},

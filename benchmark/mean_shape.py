@@ -118,6 +118,10 @@ class MeanShape(Method):
             raise ValueError(f"{path}: fitted with config {saved}, not {asdict(config)}; delete {out_dir} to refit")
         self._set(mean, (low, high), level, shapes)
 
+    @property
+    def fitted(self) -> dict:
+        return {"level": self.level, "shapes": self.shapes}
+
     def _set(self, mean: np.ndarray, volume, level: float, shapes: int) -> None:
         self.mean, self.volume, self.shapes, self.level = mean, volume, shapes, level
         self.mesh = mesh_from_grid(mean, volume, level - TIE_EPSILON)

@@ -125,6 +125,12 @@ class Method(ABC):
         """View counts :meth:`predict` accepts (None = any number); may depend on the fit."""
         return None
 
+    @property
+    def fitted(self) -> dict:
+        """What the fit chose beyond its config (e.g. a tuned surface level), JSON-ready; saved per
+        category in every run report so a number can be traced to it."""
+        return {}
+
     def make_config(self, profile: str, overrides: dict | None = None):
         """The method's config for ``profile`` with ``overrides`` (field -> value) applied."""
         return make_dataclass_config(self.config_class, overrides or {}, self.name)

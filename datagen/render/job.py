@@ -9,7 +9,6 @@ renamed when complete; a rerun skips complete shards; the manifest comes last.
 
 from __future__ import annotations
 
-import hashlib
 import itertools
 import json
 import os
@@ -37,6 +36,7 @@ from datagen.occupancy import occupancy_samples
 from datagen.render.backends import check_backend, render_on_ray
 from datagen.render.scene import apply_gamma, joint_ranges, sample_pose, sample_view
 from datagen.seeding import derive_seed, rng_for
+from datagen.verify import sha256_of
 
 #: Procedural test instances use asset indices from here on, so the test set does
 #: not change when the number of training instances does.
@@ -352,14 +352,6 @@ def render_instance(h5: h5py.File, ref: InstanceRef, config: RenderConfig, volum
 
 
 # ---------------------------------------------------------------------- shards
-def _sha256(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
-
-
 def shard_complete(path: Path, config_hash: str) -> bool:
     """True when ``path`` is a finished shard of the dataset ``config_hash``."""
     try:
@@ -412,7 +404,7 @@ def write_manifest(out: Path, plan: DatasetPlan) -> dict:
         views = len(shard.instances) * config.poses * config.views
         shards.append({"path": shard.relpath, "category": shard.category, "split": shard.split,
                        "instances": [r.name for r in shard.instances], "poses": config.poses,
-                       "views": views, "bytes": size, "sha256": _sha256(path)})
+                       "views": views, "bytes": size, "sha256": sha256_of(path)})
         splits.setdefault(shard.category, {}).setdefault(shard.split, []).extend(r.name for r in shard.instances)
         total_bytes += size
         total_views += views

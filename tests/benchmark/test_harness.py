@@ -6,8 +6,9 @@ import pytest
 
 from benchmark.harness import FIT_RECORD, RunConfig, run_benchmark
 from benchmark.leaderboard import read_leaderboard
+from benchmark.mean_shape import LEVELS
 from benchmark.report import ReportError, read_report
-from datagen.reader import DatasetError
+from datagen.reader import DatasetError, open_dataset
 from tests.benchmark.test_methods import install_fake_package
 from tests.datagen.fake_dataset import flip_byte, write_fake_dataset
 
@@ -30,6 +31,10 @@ def test_mean_shape_end_to_end_on_a_real_render(tmp_path, rendered_data):
         assert 0 <= stats["iou"]["mean"] <= 100
     assert report["train_views"] is None
     assert report["method"]["config"] == {"resolution": 24, "level": 0.5, "tune_level": True}
+    for category in ("laptop", "eyeglasses"):  # the level each category's fit chose
+        fitted = report["method"]["fitted"][category]
+        train = open_dataset(rendered_data).instances(category, "train")
+        assert fitted["level"] in LEVELS and fitted["shapes"] == len(train)  # one canonical shape each
     assert len(report["samples"]) == 4 and report["status"] == "complete"
     board = read_leaderboard(outcome.leaderboard)
     assert [e["method"] for e in board["entries"]] == ["mean-shape"]
@@ -171,3 +176,5 @@ def test_the_real_package_runs_end_to_end_on_its_smoke_profile(tmp_path, rendere
                                    categories=("laptop",), method_options={}), log=lambda s: None)
     ((_, _, report),) = outcome.reports
     assert report["status"] == "complete" and report["categories"]["laptop"]["iou"]["n"] == 2
+    if name == "strobenet":
+        assert 0 < report["method"]["fitted"]["laptop"]["mesh_threshold"] < 1
