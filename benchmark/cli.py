@@ -329,8 +329,10 @@ def report_command(path):
               help="Only these parts of the plan: comma-separated table1, table2, table3, scaling.")
 @click.option("--views", "views_filter", default=None, metavar="COUNTS", callback=_counts_option,
               help="Only runs that train on these view counts, e.g. 2 (mean-shape always runs).")
+@click.option("--methods", default=None, metavar="NAMES",
+              help="Only these methods: comma-separated, e.g. occnet-c,occnet-f.")
 @click.option("--dry-run", is_flag=True, help="Print the plan and an estimate of its time; run nothing.")
-def suite(profile, category, data, seed, reports, runs, data_cache, workers, tables, views_filter, dry_run):
+def suite(profile, category, data, seed, reports, runs, data_cache, workers, tables, views_filter, methods, dry_run):
     """Run the paper's experiments (Tables 1-3 and the view-scaling curve) as a resumable plan.
 
     Killed at any point, the same command continues at the first unfinished run;
@@ -341,6 +343,7 @@ def suite(profile, category, data, seed, reports, runs, data_cache, workers, tab
       benchmark suite --profile cpu --category laptop --dry-run
       benchmark suite --profile cpu --category laptop
       benchmark suite --profile cpu --category laptop --views 2 --tables table1,table2,scaling
+      benchmark suite --profile cpu --category laptop --methods occnet-c,occnet-f
     """
     from benchmark.harness import RunConfig
     from benchmark.suite import estimate_minutes, load_state, plan_suite, run_suite, select_entries
@@ -350,7 +353,8 @@ def suite(profile, category, data, seed, reports, runs, data_cache, workers, tab
     base = RunConfig(method="strobenet", categories=categories, profile=profile, data=data, data_cache=data_cache,
                      runs_dir=runs, reports_dir=reports, seed=seed, workers=workers)
     table_names = None if tables is None else tuple(t.strip() for t in tables.split(",") if t.strip())
-    entries = user_errors(select_entries)(plan_suite(base), table_names, views_filter)
+    method_names = None if methods is None else tuple(m.strip() for m in methods.split(",") if m.strip())
+    entries = user_errors(select_entries)(plan_suite(base), table_names, views_filter, method_names)
     if dry_run:
         done = user_errors(load_state)(base)["done"]
         for entry in entries:
@@ -362,7 +366,7 @@ def suite(profile, category, data, seed, reports, runs, data_cache, workers, tab
                    f"on this 2-core machine for {n} categor{'y' if n == 1 else 'ies'} (profile {profile})")
         return
     results = user_errors(run_suite)(base, log=lambda line: click.echo(line, err=True), tables=table_names,
-                                     views=views_filter)
+                                     views=views_filter, methods=method_names)
     for entry, status in results:
         click.echo(f"{status:<8} {entry.describe()}")
 

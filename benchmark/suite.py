@@ -82,15 +82,18 @@ def plan_suite(base: RunConfig) -> list[SuiteEntry]:
 TABLES = ("table1", "table2", "table3", "scaling")
 
 
-def select_entries(entries: list[SuiteEntry], tables=None, views=None) -> list[SuiteEntry]:
-    """The entries of ``tables`` (names of :data:`TABLES`) whose training view count is in
-    ``views`` (mean-shape, which trains on no views, always stays); None keeps all. An entry
-    whose shared fit belonged to a dropped entry fits itself (for the estimate)."""
-    if tables is not None:
-        unknown = sorted(set(tables) - set(TABLES))
+def select_entries(entries: list[SuiteEntry], tables=None, views=None, methods=None) -> list[SuiteEntry]:
+    """The entries of ``tables`` (names of :data:`TABLES`) and ``methods`` whose training view
+    count is in ``views`` (mean-shape, which trains on no views, stays unless ``methods`` drops
+    it); None keeps all. An entry whose shared fit belonged to a dropped entry fits itself (for
+    the estimate)."""
+    for what, chosen, valid in (("table", tables, TABLES),
+                                ("method", methods, sorted({e.config.method for e in entries}))):
+        unknown = sorted(set(chosen or ()) - set(valid))
         if unknown:
-            raise ValueError(f"Unknown table(s) {', '.join(unknown)}. Valid values are: {', '.join(TABLES)}")
+            raise ValueError(f"Unknown {what}(s) {', '.join(unknown)}. Valid values are: {', '.join(valid)}")
     kept = [e for e in entries if (tables is None or e.table in tables)
+            and (methods is None or e.config.method in methods)
             and (views is None or e.config.views is None or e.config.views in views)]
     fitted, out = set(), []
     for entry in kept:
@@ -127,13 +130,13 @@ def load_state(base: RunConfig) -> dict:
         raise ValueError(f"{path}: corrupted suite state ({error}); delete it to start the suite again") from error
 
 
-def run_suite(base: RunConfig, log: Callable[[str], None] = print, tables=None, views=None
+def run_suite(base: RunConfig, log: Callable[[str], None] = print, tables=None, views=None, methods=None
               ) -> list[tuple[SuiteEntry, str]]:
-    """Run every unfinished entry (of ``tables`` / ``views``, see :func:`select_entries`) in
-    order; returns (entry, "done" | "skipped" | error text)."""
+    """Run every unfinished entry (of ``tables`` / ``views`` / ``methods``, see
+    :func:`select_entries`) in order; returns (entry, "done" | "skipped" | error text)."""
     state = load_state(base)
     results = []
-    for entry in select_entries(plan_suite(base), tables, views):
+    for entry in select_entries(plan_suite(base), tables, views, methods):
         if entry.key in state["done"]:
             results.append((entry, "skipped"))
             continue

@@ -99,6 +99,11 @@ def test_a_selection_keeps_the_chosen_tables_and_view_counts_and_refits_what_it_
     assert select_entries(entries) == [replace(e, fits=e.fits) for e in entries]
     with pytest.raises(ValueError, match="Unknown table.*Valid values are: table1, table2, table3, scaling"):
         select_entries(entries, tables=("table4",))
+    baselines = select_entries(entries, methods=("occnet-c", "occnet-f"), views=(1, 4))
+    assert [(e.config.method, e.config.views) for e in baselines] == [
+        ("occnet-c", 1), ("occnet-c", 4), ("occnet-f", 1), ("occnet-f", 4)]
+    with pytest.raises(ValueError, match="Unknown method.*Valid values are: mean-shape, occnet-c, occnet-f, strobenet"):
+        select_entries(entries, methods=("occnet",))
 
 
 def test_dry_run_of_a_selection(tmp_path):
