@@ -331,8 +331,11 @@ def report_command(path):
               help="Only runs that train on these view counts, e.g. 2 (mean-shape always runs).")
 @click.option("--methods", default=None, metavar="NAMES",
               help="Only these methods: comma-separated, e.g. occnet-c,occnet-f.")
+@click.option("--gallery/--no-gallery", default=True, show_default=True,
+              help="Write each run's prediction-vs-truth PNGs for the HTML page's gallery.")
 @click.option("--dry-run", is_flag=True, help="Print the plan and an estimate of its time; run nothing.")
-def suite(profile, category, data, seed, reports, runs, data_cache, workers, tables, views_filter, methods, dry_run):
+def suite(profile, category, data, seed, reports, runs, data_cache, workers, tables, views_filter, methods, gallery,
+          dry_run):
     """Run the paper's experiments (Tables 1-3 and the view-scaling curve) as a resumable plan.
 
     Killed at any point, the same command continues at the first unfinished run;
@@ -351,7 +354,7 @@ def suite(profile, category, data, seed, reports, runs, data_cache, workers, tab
 
     categories = None if category == "all" else tuple(c.strip() for c in category.split(",") if c.strip())
     base = RunConfig(method="strobenet", categories=categories, profile=profile, data=data, data_cache=data_cache,
-                     runs_dir=runs, reports_dir=reports, seed=seed, workers=workers)
+                     runs_dir=runs, reports_dir=reports, seed=seed, workers=workers, gallery=gallery)
     table_names = None if tables is None else tuple(t.strip() for t in tables.split(",") if t.strip())
     method_names = None if methods is None else tuple(m.strip() for m in methods.split(",") if m.strip())
     entries = user_errors(select_entries)(plan_suite(base), table_names, views_filter, method_names)

@@ -346,9 +346,25 @@ def _html_table(header: list[str], rows: list[list[str]]) -> str:
     return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
 
 
+def _gallery(board: dict, folder: Path) -> list[tuple[Path, str]]:
+    """(PNG, caption) of the gallery images of the leaderboard's runs (``<run_id>-<category>.png``,
+    written by ``benchmark run --gallery``), in leaderboard order; images of runs that are no
+    longer on it are left out."""
+    figures = []
+    for entry in board["entries"]:
+        label = entry["method"] + (f" ({entry['ablation']})" if entry.get("ablation") else "")
+        views = f"{entry['train_views']} view(s)" if entry.get("train_views") else "no views"
+        for category in entry["categories"]:
+            path = folder / f"{entry['run_id']}-{category}.png"
+            if path.is_file():
+                figures.append((path, f"{label}, {entry['setting']}, trained on {views}, evaluated on "
+                                      f"{entry['eval_views']}: {category} ({entry['profile']})"))
+    return figures
+
+
 def write_html(board: dict, out_dir: Path) -> Path:
     """Write ``out_dir/index.html`` with the tables, plots (``out_dir/plots/*.png``) and the gallery of
-    reconstruction PNGs found in ``out_dir/gallery/``; returns the page's path."""
+    the leaderboard runs' reconstruction PNGs in ``out_dir/gallery/``; returns the page's path."""
     out_dir = Path(out_dir)
     parts = ["<!doctype html><html><head><meta charset='utf-8'><title>StrobeNet toolkit benchmark</title>",
              "<style>body{font-family:sans-serif;margin:2em}table{border-collapse:collapse;margin:1em 0}"
@@ -365,11 +381,11 @@ def write_html(board: dict, out_dir: Path) -> Path:
         for name, caption in _plots(entries, out_dir / "plots", f"group{index}-{profile}-{dataset}"):
             parts.append(f"<figure><img src='plots/{html.escape(name)}'><figcaption>{html.escape(caption)}"
                          "</figcaption></figure>")
-    gallery = sorted((out_dir / "gallery").glob("*.png")) if (out_dir / "gallery").is_dir() else []
     parts.append("<h2>Gallery: reconstructions beside ground truth</h2>")
-    if gallery:
+    figures = _gallery(board, out_dir / "gallery")
+    if figures:
         parts.extend(f"<figure><img src='gallery/{html.escape(p.name)}' width='480'><figcaption>"
-                     f"{html.escape(p.stem)}</figcaption></figure>" for p in gallery)
+                     f"{html.escape(caption)}</figcaption></figure>" for p, caption in figures)
     else:
         parts.append("<p>No reconstruction images yet (<code>benchmark run --gallery</code> writes them to "
                      "<code>gallery/</code>).</p>")

@@ -120,10 +120,13 @@ def test_markdown_tables_follow_the_paper(tmp_path):
 def test_the_html_page_has_tables_plots_and_a_gallery(tmp_path):
     board = _board(tmp_path)
     (tmp_path / "gallery").mkdir()
-    (tmp_path / "gallery" / "run-laptop.png").write_bytes(b"\x89PNG")
+    shown = board["entries"][0]
+    (tmp_path / "gallery" / f"{shown['run_id']}-laptop.png").write_bytes(b"\x89PNG")
+    (tmp_path / "gallery" / "replaced-run-laptop.png").write_bytes(b"\x89PNG")  # no longer on the board
     page = write_html(board, tmp_path)
     text = page.read_text()
-    assert "<table>" in text and "gallery/run-laptop.png" in text
+    assert "<table>" in text and f"gallery/{shown['run_id']}-laptop.png" in text
+    assert f"{shown['method']}" in text.split("Gallery")[1] and "replaced-run" not in text
     plots = sorted(p.name for p in (tmp_path / "plots").glob("*.png"))
     assert any(p.endswith("canonical-views.png") for p in plots) and any(p.endswith("input-categories.png")
                                                                          for p in plots)

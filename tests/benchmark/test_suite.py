@@ -82,6 +82,8 @@ def test_the_smoke_suite_runs_every_real_method_into_tables_html_and_the_paper_c
     for method in ("mean-shape", "occnet-c", "occnet-f", "strobenet (no-local-features)"):
         assert method in board.output
     assert (tmp_path / "reports" / "index.html").is_file() and list((tmp_path / "reports" / "plots").glob("*.png"))
+    page = (tmp_path / "reports" / "index.html").read_text()
+    assert page.count("<img src='gallery/") >= 10  # the suite writes every run's reconstructions
     paper = CliRunner().invoke(main, ["compare-paper"])
     assert paper.exit_code == 0 and "StrobeNet / OccNet-C" in paper.output and "0.713" in paper.output
     again = CliRunner().invoke(main, ["suite", "--profile", "smoke", "--category", "laptop"])
