@@ -4,9 +4,18 @@ The paper meshes at probability 0.5. A model trained briefly (the ``cpu`` profil
 under-confident on thin parts: on the default laptop dataset its probability inside the
 2-3 mm lid peaked near 0.36, so the 0.5 surface dropped the lid altogether (measured with
 ``runs/laptop_cpu``; see strobenet/README.md). :func:`calibrate_threshold` reconstructs a few
-*training* items, scores the occupancy function against their ground truth at uniform points
-of the canonical cube for each candidate level, and returns the best; ``strobenet calibrate``
-stores it as the model's ``mesh_threshold``. Test data is never looked at.
+*training* items and scores each candidate level against their ground truth; ``strobenet
+calibrate`` stores the best as the model's ``mesh_threshold``. Test data is never looked at.
+
+Two criteria are scored, one chooses (``criterion``):
+
+- ``fscore`` (default): the F-score at distance :data:`FSCORE_TAU` between the level's mesh and
+  the true surface (precision: mesh samples near the truth; recall: true-surface samples near
+  the mesh). It asks "is the surface there", which is what a thin lid needs. Measured on the
+  ``cpu`` laptop model's training items: IoU prefers level 0.45 (0.303 against 0.288 at 0.35) and
+  drops the lid, Chamfer x1000 36.6; the F-score prefers 0.35 (0.586 against 0.480), whose mesh
+  keeps the lid, Chamfer 1.58.
+- ``iou``: volumetric IoU at uniform points of the canonical cube.
 """
 
 from __future__ import annotations
@@ -24,46 +33,88 @@ LEVELS = (0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5)
 #: Training items and uniform points per item the level is chosen on.
 DEFAULT_ITEMS = 16
 DEFAULT_POINTS = 20_000
+#: Criteria a level can be chosen by (see the module docstring).
+CRITERIA = ("fscore", "iou")
+#: F-score distance, NOCS units: about one mesh cell at 64^3 over the padded cube (1.1 / 63).
+FSCORE_TAU = 0.02
+#: Surface samples per mesh for the F-score.
+SURFACE_POINTS = 20_000
+
+
+def surface_fscore(mesh, truth_points: np.ndarray, tau: float = FSCORE_TAU, samples: int = SURFACE_POINTS,
+                   seed: int = 0) -> float:
+    """F-score at ``tau`` between ``mesh`` (area-uniform samples) and ``truth_points`` (samples of
+    the true surface): 0 for an empty mesh. Nearest neighbours by KD-tree (scipy)."""
+    import trimesh
+    from scipy.spatial import cKDTree
+
+    if len(mesh.faces) == 0 or mesh.area <= 0:
+        return 0.0
+    points = trimesh.sample.sample_surface(mesh, samples, seed=seed)[0]
+    precision = float((cKDTree(truth_points).query(points)[0] < tau).mean())
+    recall = float((cKDTree(points).query(truth_points)[0] < tau).mean())
+    return 0.0 if precision + recall == 0 else 2 * precision * recall / (precision + recall)
 
 
 def calibrate_threshold(model, dataset, category: str, views: int = 2, items: int = DEFAULT_ITEMS,
                         points: int = DEFAULT_POINTS, mode: str = "stroboscope", seed: int = 0,
+                        criterion: str = "fscore", resolution: int | None = None, tau: float = FSCORE_TAU,
                         progress: bool = False) -> dict:
-    """Mean canonical IoU over ``items`` evenly spaced training items for each of :data:`LEVELS`;
-    ``best`` is the level of the highest (the lowest such level on ties)."""
+    """Mean IoU and F-score over ``items`` evenly spaced training items for each of :data:`LEVELS`
+    (meshes on a ``resolution``^3 grid, default the model's ``mesh_resolution``); ``best`` is the
+    level of the highest ``criterion`` score (the lowest such level on ties)."""
+    import trimesh
     from tqdm import tqdm
 
+    from datagen.meshing import iso_surface
     from datagen.occupancy import inside_parts
     from strobenet.data import StrobeNetDataset
     from strobenet.evaluate import iou, truth_shape, uniform_points
+    from strobenet.mesh import grid_points
 
+    if criterion not in CRITERIA:
+        raise ValueError(f"Unknown criterion {criterion!r}. Valid values are: {', '.join(CRITERIA)}")
     config = model.config
+    box = config.category.canonical_volume
+    resolution = int(resolution or config.mesh_resolution)
     data = StrobeNetDataset(dataset, category, "train", views, config.image_size, occupancy_points=None, mode=mode,
                             seed=seed, deterministic=True)
     count = min(items, data.num_items)
     indices = [int(i * data.num_items / count) for i in range(count)]
-    scores = np.zeros(len(LEVELS))
+    scores = {"iou": np.zeros(len(LEVELS)), "fscore": np.zeros(len(LEVELS))}
+    nodes = torch.from_numpy(grid_points(box, resolution))
     model.eval()
     for index in tqdm(indices, desc="calibrate", disable=not progress):
         item = data[index]
         instance = int(item["instance"])
         record = data.base.record(instance)
-        queries = uniform_points(config.category.canonical_volume, points, np.random.default_rng([seed, instance, 11]))
-        truth = inside_parts(truth_shape(record).meshes, queries)
+        meshes = truth_shape(record).meshes
+        queries = uniform_points(box, points, np.random.default_rng([seed, instance, 11]))
+        truth = inside_parts(meshes, queries)
+        surface = trimesh.sample.sample_surface(trimesh.util.concatenate(list(meshes)), SURFACE_POINTS,
+                                                seed=seed)[0]
         inference = model.infer(torch.from_numpy(item["rgb"]))
         if len(inference.points) == 0:
             continue  # an empty prediction scores 0 at every level
         prob = model.occupancy_function(inference.points, inference.point_features)
-        values = prob(torch.from_numpy(queries.astype(np.float32))).numpy()
-        scores += [iou(values > level, truth) for level in LEVELS]
-    scores /= max(count, 1)
-    best = int(np.argmax(scores))
-    return {"levels": list(LEVELS), "iou": [round(float(s), 4) for s in scores], "best": float(LEVELS[best]),
+        with torch.no_grad():
+            values = prob(torch.from_numpy(queries.astype(np.float32))).numpy()
+            grid = prob(nodes).numpy().reshape((resolution,) * 3)
+        scores["iou"] += [iou(values > level, truth) for level in LEVELS]
+        scores["fscore"] += [surface_fscore(iso_surface(grid, *box, level), surface, tau, seed=seed)
+                             for level in LEVELS]
+    for values in scores.values():
+        values /= max(count, 1)
+    best = int(np.argmax(scores[criterion]))
+    return {"levels": list(LEVELS), "criterion": criterion, "best": float(LEVELS[best]),
+            "iou": [round(float(s), 4) for s in scores["iou"]],
+            "fscore": [round(float(s), 4) for s in scores["fscore"]], "fscore_tau": tau, "resolution": resolution,
             "items": count, "points": points, "split": "train", "views": views}
 
 
 def calibrate_model(checkpoint: str | Path, data: str | Path, *, views: int = 2, items: int = DEFAULT_ITEMS,
-                    points: int = DEFAULT_POINTS, out: str | Path | None = None, progress: bool = False) -> dict:
+                    points: int = DEFAULT_POINTS, criterion: str = "fscore", out: str | Path | None = None,
+                    progress: bool = False) -> dict:
     """Calibrate ``checkpoint`` on ``data``'s training split and write the model with the chosen
     ``mesh_threshold`` to ``out`` (default: over the checkpoint, atomically). Returns the result."""
     from datagen.reader import open_dataset
@@ -77,7 +128,8 @@ def calibrate_model(checkpoint: str | Path, data: str | Path, *, views: int = 2,
         raise ValueError(f"{data}: has no category {category!r} (the model's); it has {', '.join(dataset.categories)}")
     run = dict(getattr(model, "run_info", {}) or {})
     mode = run.get("profile", {}).get("mode", "stroboscope")
-    result = calibrate_threshold(model, dataset, category, views, items, points, mode=mode, progress=progress)
+    result = calibrate_threshold(model, dataset, category, views, items, points, mode=mode, criterion=criterion,
+                                 progress=progress)
     result["previous"] = model.config.mesh_threshold
     result["data"] = str(Path(data).resolve())
     model.config = model.config.replace(mesh_threshold=result["best"])
@@ -94,18 +146,28 @@ def calibrate_model(checkpoint: str | Path, data: str | Path, *, views: int = 2,
 @click.option("--items", default=DEFAULT_ITEMS, show_default=True, type=click.IntRange(1), help="Training items.")
 @click.option("--points", default=DEFAULT_POINTS, show_default=True, type=click.IntRange(1000),
               help="Uniform points per item.")
+@click.option("--criterion", type=click.Choice(CRITERIA), default="fscore", show_default=True,
+              help="Choose the level by surface F-score or by volumetric IoU (both are printed).")
 @click.option("--out", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Write the calibrated model here [default: over the checkpoint].")
 @click.option("--progress/--no-progress", default=True, show_default=True)
 @user_errors
-def calibrate_command(checkpoint, data, views, items, points, out, progress):
+def calibrate_command(checkpoint, data, views, items, points, criterion, out, progress):
     """Choose the mesh surface level (occupancy probability) on training items and store it in the model.
 
     \b
     Examples:
       strobenet calibrate --checkpoint runs/laptop/model.pt --data /tmp/laptop_default
     """
-    result = calibrate_model(checkpoint, data, views=views, items=items, points=points, out=out, progress=progress)
-    table = "  ".join(f"{level:.2f}: {score:.3f}" for level, score in zip(result["levels"], result["iou"], strict=True))
-    click.echo(f"train IoU per level  {table}")
-    click.echo(f"mesh_threshold {result['previous']} -> {result['best']}")
+    result = calibrate_model(checkpoint, data, views=views, items=items, points=points, criterion=criterion, out=out,
+                             progress=progress)
+    click.echo(format_calibration(result))
+    click.echo(f"mesh_threshold {result['previous']} -> {result['best']} (by {result['criterion']})")
+
+
+def format_calibration(result: dict) -> str:
+    """The per-level scores of a :func:`calibrate_threshold` result as a small table."""
+    lines = ["level    " + "  ".join(f"{level:5.2f}" for level in result["levels"])]
+    for key, name in (("iou", "IoU"), ("fscore", f"F@{result['fscore_tau']:g}")):
+        lines.append(f"{name:<8} " + "  ".join(f"{score:5.3f}" for score in result[key]))
+    return "\n".join(lines)

@@ -135,8 +135,10 @@ def train_strobenet(data: str | Path, category: str, views: int, profile: str | 
             model.config = model.config.replace(mesh_threshold=result["best"])
             run["calibration"] = result
             (out / "run.json").write_text(json.dumps(run, indent=2) + "\n")
-            log(f"calibrated mesh_threshold on {result['items']} training items: {result['best']} "
-                f"(train IoU {max(result['iou']):.3f}; at 0.5: {result['iou'][-1]:.3f})")
+            chosen = result["levels"].index(result["best"])
+            log(f"calibrated mesh_threshold on {result['items']} training items by {result['criterion']}: "
+                f"{result['best']} (train IoU {result['iou'][chosen]:.3f}, F-score {result['fscore'][chosen]:.3f}; "
+                f"at 0.5: {result['iou'][-1]:.3f}, {result['fscore'][-1]:.3f})")
         save_model(out / MODEL_NAME, model, run)
     return summary
 
