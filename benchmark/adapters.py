@@ -23,7 +23,7 @@ measured until a real run of the package's method is on the leaderboard.
 from __future__ import annotations
 
 import importlib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import ClassVar
 
@@ -36,6 +36,7 @@ from benchmark.methods import (
     make_dataclass_config,
     register_method,
 )
+from benchmark.profiles import package_profile
 
 #: Paper ablations the StrobeNet adapter knows (``--ablation``); the package must support them.
 STROBENET_ABLATIONS = ("no-consistency", "no-local-features")
@@ -47,9 +48,11 @@ MODEL_FOLDER = "model"
 class AdapterConfig:
     """Adapters have no options of their own: the package's profile file named by ``--profile``
     (``manifests/profiles/<package>/<profile>.toml``) holds the training configuration.
-    profile: that name (so the config hash differs per profile)."""
+    profile: that name; settings: that file's contents when the config was made, so a report
+    records what its fit was trained with and an edited profile is a new config (a new fit)."""
 
     profile: str = "cpu"
+    settings: dict = field(default_factory=dict)
 
 
 class PackageAdapter(Method):
@@ -57,6 +60,8 @@ class PackageAdapter(Method):
 
     requires: ClassVar[tuple[tuple[str, str], ...]] = ()
     issue: ClassVar[str] = ""
+    #: The folder of the package's profiles under manifests/profiles/.
+    profile_package: ClassVar[str] = ""
     config_class = AdapterConfig
 
     def __init__(self) -> None:
@@ -64,7 +69,9 @@ class PackageAdapter(Method):
         self.setting = "canonical"
 
     def make_config(self, profile: str, overrides: dict | None = None):
-        return make_dataclass_config(AdapterConfig, {"profile": profile, **(overrides or {})}, self.name)
+        values = {"profile": profile, **(overrides or {})}
+        values.setdefault("settings", package_profile(self.profile_package, values["profile"]))
+        return make_dataclass_config(AdapterConfig, values, self.name)
 
     @classmethod
     def entry(cls, module_name: str, attribute: str):
@@ -101,6 +108,7 @@ class PackageAdapter(Method):
 class StrobeNetAdapter(PackageAdapter):
     requires = (("strobenet.train", "train_strobenet"), ("strobenet.api", "load_model"))
     issue = "issue 4 (strobenet)"
+    profile_package = "strobenet"
     ablations = STROBENET_ABLATIONS
     description = "StrobeNet (ICCV 2021), any number of views"
 
@@ -136,6 +144,7 @@ class StrobeNetAdapter(PackageAdapter):
 class OccNetAdapter(PackageAdapter):
     requires = (("baselines.train", "train_occnet"), ("baselines.train", "OccNetRun"), ("baselines.api", "load_model"))
     issue = "issue 5 (baselines)"
+    profile_package = "occnet"
     setting_specific_fit = True
 
     @property

@@ -21,6 +21,7 @@ from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 from benchmark.harness import RunConfig, run_benchmark
+from benchmark.methods import get_method
 
 PAPER_VIEWS = (1, 2, 4)
 SCALING_EVAL_VIEWS = (1, 2, 3, 4, 5, 6)
@@ -45,9 +46,13 @@ class SuiteEntry:
 
     @property
     def key(self) -> str:
-        """Identifies the entry's result: operational options (render processes, gallery PNGs,
-        full verification) are left out, so resuming with other ones skips what is done."""
+        """Identifies the entry's result: the run's fields and the method's full config (for the
+        model packages, their training profile's contents: an edited profile is redone).
+        Operational options (render processes, gallery PNGs, full verification) are left out, so
+        resuming with other ones skips what is done."""
         fields = {k: v for k, v in asdict(self.config).items() if k not in OPERATIONAL_FIELDS}
+        method = get_method(self.config.method)()
+        fields["method_config"] = asdict(method.make_config(self.config.profile, self.config.method_options))
         text = json.dumps(fields, sort_keys=True, default=str)
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 

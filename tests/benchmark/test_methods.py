@@ -268,6 +268,30 @@ def test_the_occnet_adapter_reports_its_fixed_view_count(monkeypatch, tmp_path):
     assert isinstance(adapter.predict([{"rgb": np.zeros((3, 4, 4), np.float32)}] * 2).mesh, trimesh.Trimesh)
 
 
+@pytest.mark.parametrize(("method", "package"), [("strobenet", "strobenet"), ("occnet-c", "occnet")])
+def test_a_package_config_holds_its_profile_so_an_edited_profile_is_another_fit(tmp_path, monkeypatch, method,
+                                                                                 package):
+    import shutil
+    from dataclasses import asdict
+
+    from benchmark.report import config_hash
+    from datagen.categories import manifests_dir
+
+    shutil.copytree(manifests_dir(), tmp_path / "manifests")
+    monkeypatch.setenv("STROBENET_MANIFESTS", str(tmp_path / "manifests"))
+    adapter = get_method(method)()
+    before = adapter.make_config("smoke")
+    profile = tmp_path / "manifests" / "profiles" / package / "smoke.toml"
+    assert before.profile == "smoke" and before.settings and before.settings == adapter.make_config("smoke").settings
+    profile.write_text(profile.read_text() + "\n# a comment changes nothing\n")
+    assert config_hash(asdict(adapter.make_config("smoke"))) == config_hash(asdict(before))
+    profile.write_text("edited = true\n" + profile.read_text())  # a top-level field, before any table
+    after = adapter.make_config("smoke")
+    assert after.settings["edited"] is True and config_hash(asdict(after)) != config_hash(asdict(before))
+    with pytest.raises(ValueError, match=f"Unknown {package} profile 'huge'. Valid values are: cpu, paper, smoke"):
+        adapter.make_config("huge")
+
+
 def test_nodes_where_exactly_half_the_shapes_are_inside_count_as_inside():
     # Two training shapes that overlap nowhere: every occupied node has mean occupancy 0.5.
     volume = (np.zeros(3), np.ones(3))

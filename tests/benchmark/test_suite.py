@@ -57,6 +57,23 @@ def test_resuming_with_other_operational_options_skips_finished_runs(tmp_path, m
     assert [status for _, status in results] == ["done", "done"]  # another seed is another result
 
 
+def test_an_edited_training_profile_redoes_that_methods_runs(tmp_path, monkeypatch):
+    import shutil
+
+    from datagen.categories import manifests_dir
+
+    shutil.copytree(manifests_dir(), tmp_path / "manifests")
+    monkeypatch.setenv("STROBENET_MANIFESTS", str(tmp_path / "manifests"))
+    monkeypatch.setattr(suite_module, "run_benchmark", lambda config, log=print: None)
+    base = RunConfig(method="strobenet", profile="smoke", reports_dir=tmp_path)
+    run_suite(base, log=lambda s: None, tables=("table1",), views=(1,))
+    profile = tmp_path / "manifests" / "profiles" / "occnet" / "smoke.toml"
+    profile.write_text("edited = true\n" + profile.read_text())
+    results = run_suite(base, log=lambda s: None, tables=("table1",), views=(1,))
+    assert [(e.config.method, status) for e, status in results] == [
+        ("mean-shape", "skipped"), ("strobenet", "skipped"), ("occnet-c", "done")]
+
+
 def test_dry_run_prints_the_plan_and_an_estimate(tmp_path):
     result = CliRunner().invoke(main, ["suite", "--profile", "cpu", "--category", "laptop", "--dry-run",
                                        "--reports", str(tmp_path)])
