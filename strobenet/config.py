@@ -251,7 +251,8 @@ class Profile:
     grad_clip (None = off); log_every/checkpoint_every: steps;
     mode: same_pose | stroboscope (the paper's: each view its own articulation);
     calibrate_items: after training, choose the mesh surface level on this many training items
-    (``strobenet.calibrate``; 0 = keep the model's ``mesh_threshold``, the paper's 0.5).
+    (``strobenet.calibrate``; 0 = keep the model's ``mesh_threshold``, the paper's 0.5);
+    calibrate_criterion: what chooses it, fscore (surface F-score) | iou.
     """
 
     name: str
@@ -272,6 +273,7 @@ class Profile:
     checkpoint_every: int = 200
     mode: str = "stroboscope"
     calibrate_items: int = 0
+    calibrate_criterion: str = "fscore"
     seed: int = 0
     description: str = ""
 
@@ -282,6 +284,9 @@ class Profile:
         if self.mode not in ("same_pose", "stroboscope"):
             raise ValueError(f"profile {self.name!r}: Unknown mode {self.mode!r}. Valid values are: "
                              "same_pose, stroboscope")
+        if self.calibrate_criterion not in ("fscore", "iou"):  # strobenet.calibrate.CRITERIA
+            raise ValueError(f"profile {self.name!r}: Unknown calibrate_criterion {self.calibrate_criterion!r}. "
+                             "Valid values are: fscore, iou")
 
     def schedule(self, items: int) -> StageSchedule:
         """Steps per stage for a training set of ``items`` items."""

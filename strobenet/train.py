@@ -130,7 +130,7 @@ def train_strobenet(data: str | Path, category: str, views: int, profile: str | 
 
             began = time.perf_counter()
             result = calibrate_threshold(model, dataset, category, views, profile.calibrate_items, mode=profile.mode,
-                                         seed=seed)
+                                         seed=seed, criterion=profile.calibrate_criterion)
             result["previous"], result["seconds"] = model.config.mesh_threshold, round(time.perf_counter() - began, 1)
             model.config = model.config.replace(mesh_threshold=result["best"])
             run["calibration"] = result

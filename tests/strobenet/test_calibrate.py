@@ -110,6 +110,7 @@ def test_training_with_calibrate_items_records_the_calibration(smoke_run):
     model = load_model(smoke_run)
     calibration = model.run_info["calibration"]
     assert calibration["previous"] == 0.5 and calibration["items"] == 2 and calibration["split"] == "train"
+    assert calibration["criterion"] == "fscore"  # the profile's default
     assert model.config.mesh_threshold == calibration["best"]
 
 

@@ -29,6 +29,8 @@ def test_config_and_profile_errors(laptop_spec):
         Profile("x", model={"width": 3}, stage1_steps=1, end_to_end_steps=1).model_config(laptop_spec)
     with pytest.raises(ValueError, match="exactly one of stage1_steps, stage1_epochs"):
         Profile("x", end_to_end_steps=1)
+    with pytest.raises(ValueError, match="Unknown calibrate_criterion 'cd'. Valid values are: fscore, iou"):
+        Profile("x", stage1_steps=1, end_to_end_steps=1, calibrate_criterion="cd")
     with pytest.raises(ValueError, match="Unknown norm"):
         StrobeNetConfig(laptop_spec, norm="layer")
     with pytest.raises(ValueError, match="image_size"):
