@@ -225,7 +225,7 @@ def train(model: nn.Module, dataset, config: TrainConfig, out: str | Path, *, re
     model.to(device)
     optimizer = torch.optim.Adam(model.parameters(), lr=config.lr, betas=tuple(config.betas),
                                  weight_decay=config.weight_decay)
-    start = 0
+    start, spent = 0, 0.0  # spent: training seconds of the steps before ``start`` (earlier runs)
     if ckpt_path.exists():
         if not resume:
             raise ValueError(f"{out} already holds a checkpoint; pass --resume to continue it or use another --out")
@@ -235,6 +235,7 @@ def train(model: nn.Module, dataset, config: TrainConfig, out: str | Path, *, re
         model.load_state_dict(state["model"])
         optimizer.load_state_dict(state["optimizer"])
         start = int(state["step"])
+        spent = float(state.get("seconds", 0.0))
     if dist_info.is_main:
         out.mkdir(parents=True, exist_ok=True)
         (out / "config.json").write_text(json.dumps(full_config, indent=2, default=str) + "\n")
@@ -279,13 +280,14 @@ def train(model: nn.Module, dataset, config: TrainConfig, out: str | Path, *, re
                         writer = csv.DictWriter(log_file, fieldnames=["step", "seconds", *sorted(last)])
                         if new:
                             writer.writeheader()
-                    writer.writerow({"step": step, "seconds": round(time.perf_counter() - began, 3),
+                    writer.writerow({"step": step, "seconds": round(spent + time.perf_counter() - began, 3),
                                      **{k: f"{v:.6g}" for k, v in sorted(last.items())}})
                     log_file.flush()
                     bar.set_postfix(loss=f"{last['loss']:.4f}")
                 if step % config.checkpoint_every == 0 or step == config.steps:
                     save_checkpoint(ckpt_path, {"model": model.state_dict(), "optimizer": optimizer.state_dict(),
-                                                "step": step, "config": json.loads(json.dumps(full_config, default=str))})
+                                                "step": step, "seconds": spent + time.perf_counter() - began,
+                                                "config": json.loads(json.dumps(full_config, default=str))})
             if on_step is not None:
                 on_step(step, last)
             bar.update(1)
@@ -299,7 +301,7 @@ def train(model: nn.Module, dataset, config: TrainConfig, out: str | Path, *, re
         import torch.distributed as dist
 
         dist.barrier()  # nobody leaves before rank 0 has written its last checkpoint
-    return TrainResult(step, time.perf_counter() - began, last, ckpt_path if dist_info.is_main else None)
+    return TrainResult(step, spent + time.perf_counter() - began, last, ckpt_path if dist_info.is_main else None)
 
 
 def plot_losses(csv_path: Path, png_path: Path) -> None:

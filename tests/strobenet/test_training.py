@@ -57,11 +57,17 @@ def test_resume_continues_exactly(tmp_path):
     train(first, Points(), half, tmp_path / "b", progress=False)
     state = load_checkpoint(tmp_path / "b" / "checkpoint.pt")
     state["config"]["train"]["steps"] = 40  # as if the 40-step run had been killed at step 20
+    state["seconds"] = 1000.0  # and its first 20 steps had taken that long
     torch.save(state, tmp_path / "b" / "checkpoint.pt")
     resumed = Line()
-    train(resumed, Points(), config, tmp_path / "b", progress=False, resume=True)
+    result = train(resumed, Points(), config, tmp_path / "b", progress=False, resume=True)
     for a, b in zip(straight.parameters(), resumed.parameters(), strict=True):
         assert torch.allclose(a, b, atol=1e-6)
+    # the training time counts the steps of both runs, in the result, the checkpoint and the log
+    assert 1000.0 < result.seconds < 1000.0 + 60
+    assert load_checkpoint(tmp_path / "b" / "checkpoint.pt")["seconds"] > 1000.0
+    rows = list(csv.DictReader(open(tmp_path / "b" / "losses.csv")))
+    assert float(rows[-1]["seconds"]) > 1000.0
 
 
 def test_existing_checkpoint_needs_resume_and_same_config(tmp_path):
