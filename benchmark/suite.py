@@ -28,12 +28,12 @@ SCALING_EVAL_VIEWS = (1, 2, 3, 4, 5, 6)
 ABLATIONS = ("no-consistency", "no-local-features")
 
 #: Minutes per fit on the 2-core development machine, by (profile, method family); eval per
-#: entry. Sized from the profiles' step counts and the measured step times (see the
-#: methods' README files); used only by ``--dry-run``.
+#: entry; used only by ``--dry-run``. cpu: measured fits (one process) of StrobeNet 48 min
+#: (4000 + 800 steps), OccNets 12-14 min; evaluations 2-5 min.
 FIT_MINUTES = {"smoke": {"strobenet": 0.3, "occnet": 0.2, "mean-shape": 0.1},
-               "cpu": {"strobenet": 30.0, "occnet": 20.0, "mean-shape": 0.3},
+               "cpu": {"strobenet": 50.0, "occnet": 15.0, "mean-shape": 0.5},
                "paper": {"strobenet": 3000.0, "occnet": 1500.0, "mean-shape": 2.0}}
-EVAL_MINUTES = {"smoke": 0.2, "cpu": 2.0, "paper": 30.0}
+EVAL_MINUTES = {"smoke": 0.2, "cpu": 4.0, "paper": 30.0}
 #: RunConfig fields that change how a run works, not what it measures.
 OPERATIONAL_FIELDS = ("workers", "gallery", "verify")
 
