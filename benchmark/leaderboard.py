@@ -1,7 +1,10 @@
 """``reports/leaderboard.json``: the best run per key, and its Markdown tables and HTML page.
 
 Key: (method, ablation, setting, train views, eval views, profile, dataset manifest checksum,
-categories). Best: highest mean IoU, then lowest mean CD, then the newest. Two runs that finish
+categories). Best: highest mean IoU, then lowest mean CD, then the newest, among the runs of the
+method's current config: a newer run with another config (an edited training profile, say)
+replaces the entry whatever its scores, so the board shows methods as they are configured now
+(older runs stay in ``runs/``). Two runs that finish
 at once both land: every update holds an exclusive ``fcntl.flock`` on ``leaderboard.json.lock``
 while it reads, merges and atomically replaces the file.
 
@@ -56,7 +59,8 @@ def entry_from_report(report: dict, report_path: Path, board_dir: Path) -> dict:
         "method": report["method"]["name"], "ablation": report["method"]["ablation"], "setting": report["setting"],
         "train_views": report["train_views"], "eval_views": report["eval_views"],
         "profile": report["profile"]["name"], "dataset": report["dataset"]["manifest_sha256"][:12],
-        "categories": sorted(report["categories"]), "run_id": report["run_id"], "report": relative,
+        "categories": sorted(report["categories"]), "run_id": report["run_id"],
+        "config_hash": report["method"]["config_hash"], "report": relative,
         "date": report["date"], "code_version": report["code_version"], "means": dict(report["means"]),
         "per_category": per_category, "wall_time_s": dict(report["wall_time_s"]),
     }
@@ -107,7 +111,8 @@ def merge_entry(board: dict, entry: dict) -> str:
     key = entry_key(entry)
     for i, old in enumerate(board["entries"]):
         if entry_key(old) == key:
-            if is_better(entry, old):
+            superseded = old.get("config_hash") != entry["config_hash"] and entry["date"] >= old["date"]
+            if superseded or (old.get("config_hash") == entry["config_hash"] and is_better(entry, old)):
                 board["entries"][i] = entry
                 return "replaced"
             return "kept"

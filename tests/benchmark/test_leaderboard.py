@@ -17,17 +17,30 @@ from benchmark.report import ReportError
 
 
 def make_report(method="strobenet", views=2, iou=50.0, cd=1.0, setting="canonical", ablation=None,
-                categories=("laptop",), date="2026-01-01T00:00:00Z", train_views="same", run_id="r"):
+                categories=("laptop",), date="2026-01-01T00:00:00Z", train_views="same", run_id="r",
+                config_hash="0" * 16):
     stat = {"n": 5, "failures": 0}
     return {
         "status": "complete", "run_id": run_id, "date": date, "code_version": "unknown", "setting": setting,
-        "method": {"name": method, "ablation": ablation, "config": {}, "config_hash": "0" * 16},
+        "method": {"name": method, "ablation": ablation, "config": {}, "config_hash": config_hash},
         "train_views": views if train_views == "same" else train_views, "eval_views": views,
         "profile": {"name": "cpu"}, "dataset": {"manifest_sha256": "ab" * 32},
         "categories": {c: {"cd": {"mean": cd, "std": 0.1, **stat}, "cd_l1": {"mean": cd / 10, "std": 0.0, **stat},
                            "iou": {"mean": iou, "std": 2.0, **stat}} for c in categories},
         "means": {"cd": cd, "cd_l1": cd / 10, "iou": iou}, "wall_time_s": {"train": 1.0, "eval": 2.0},
     }
+
+
+def test_a_newer_config_supersedes_the_entry_whatever_its_scores(tmp_path):
+    board = tmp_path / "leaderboard.json"
+    assert update_leaderboard(board, make_report(iou=50), tmp_path / "a.json") == "added"
+    newer = make_report(iou=30, config_hash="1" * 16, date="2026-02-01T00:00:00Z", run_id="edited")
+    assert update_leaderboard(board, newer, tmp_path / "b.json") == "replaced"  # the profile was edited
+    assert update_leaderboard(board, make_report(iou=90), tmp_path / "c.json") == "kept"  # the old config: older
+    again = make_report(iou=35, config_hash="1" * 16, date="2026-02-02T00:00:00Z", run_id="best-of-new")
+    assert update_leaderboard(board, again, tmp_path / "d.json") == "replaced"  # best among the new config's runs
+    (entry,) = read_leaderboard(board)["entries"]
+    assert entry["run_id"] == "best-of-new" and entry["config_hash"] == "1" * 16
 
 
 def test_the_best_run_per_key_is_kept(tmp_path):
