@@ -67,7 +67,7 @@ class OccNetProfile:
     @classmethod
     def load(cls, name: str) -> OccNetProfile:
         """The profile ``name`` from ``manifests/profiles/occnet/``; unknown fields are refused."""
-        from strobenet.training import load_profile
+        from datagen.categories import load_profile
 
         data = load_profile("occnet", name)
         known = {f.name for f in fields(cls)}

@@ -36,7 +36,7 @@ from benchmark.methods import (
     make_dataclass_config,
     register_method,
 )
-from benchmark.profiles import package_profile
+from datagen.categories import load_profile
 
 #: Paper ablations the StrobeNet adapter knows (``--ablation``); the package must support them.
 STROBENET_ABLATIONS = ("no-consistency", "no-local-features")
@@ -70,7 +70,7 @@ class PackageAdapter(Method):
 
     def make_config(self, profile: str, overrides: dict | None = None):
         values = {"profile": profile, **(overrides or {})}
-        values.setdefault("settings", package_profile(self.profile_package, values["profile"]))
+        values.setdefault("settings", load_profile(self.profile_package, values["profile"]))
         return make_dataclass_config(AdapterConfig, values, self.name)
 
     @classmethod

@@ -49,20 +49,6 @@ class Profile:
                 "view_mode": self.view_mode}
 
 
-def package_profile(package: str, name: str) -> dict:
-    """A model package's training profile ``manifests/profiles/<package>/<name>.toml`` as a dict
-    (what a fit is made with: recorded and hashed in every report); an unknown name lists the valid ones."""
-    folder = manifests_dir() / "profiles" / package
-    path = folder / f"{name}.toml"
-    if not path.is_file():
-        valid = sorted(p.stem for p in folder.glob("*.toml"))
-        raise ValueError(f"Unknown {package} profile {name!r}. Valid values are: {', '.join(valid) or '(none)'}")
-    try:
-        return tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as error:
-        raise ValueError(f"{path}: not valid TOML: {error}") from error
-
-
 def profile_names() -> list[str]:
     return sorted(p.stem for p in profiles_dir().glob("*.toml"))
 

@@ -32,6 +32,20 @@ def manifests_dir() -> Path:
     return Path(override) if override else Path(__file__).resolve().parents[1] / "manifests"
 
 
+def load_profile(kind: str, name: str) -> dict:
+    """The training or evaluation profile ``manifests/profiles/<kind>/<name>.toml`` as a dict
+    (kind: strobenet, occnet, ...); an unknown name lists the valid ones."""
+    folder = manifests_dir() / "profiles" / kind
+    path = folder / f"{name}.toml"
+    if not path.is_file():
+        valid = sorted(p.stem for p in folder.glob("*.toml"))
+        raise ValueError(f"Unknown {kind} profile {name!r}. Valid values are: {', '.join(valid) or '(none)'}")
+    try:
+        return tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as error:
+        raise ValueError(f"{path}: not valid TOML: {error}") from error
+
+
 class ManifestError(ValueError):
     """A manifest file is malformed; the message names the file and the field."""
 

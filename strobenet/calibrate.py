@@ -27,6 +27,7 @@ import numpy as np
 import torch
 
 from datagen.cli_common import user_errors
+from strobenet.config import CALIBRATE_CRITERIA
 
 #: Candidate surface levels (the paper's 0.5 among them).
 LEVELS = (0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5)
@@ -34,7 +35,7 @@ LEVELS = (0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5)
 DEFAULT_ITEMS = 16
 DEFAULT_POINTS = 20_000
 #: Criteria a level can be chosen by (see the module docstring).
-CRITERIA = ("fscore", "iou")
+CRITERIA = CALIBRATE_CRITERIA
 #: F-score distance, NOCS units: about one mesh cell at 64^3 over the padded cube (1.1 / 63).
 FSCORE_TAU = 0.02
 #: Surface samples per mesh for the F-score.

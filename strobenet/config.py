@@ -18,6 +18,8 @@ from dataclasses import asdict, dataclass, field, fields, replace
 
 #: Joint types the network can move (``datagen.kinematics.JOINT_TYPES``).
 JOINT_TYPES = ("revolute", "prismatic")
+#: What can choose the mesh level after training (``strobenet.calibrate``): surface F-score or IoU.
+CALIBRATE_CRITERIA = ("fscore", "iou")
 
 
 @dataclass(frozen=True)
@@ -284,9 +286,9 @@ class Profile:
         if self.mode not in ("same_pose", "stroboscope"):
             raise ValueError(f"profile {self.name!r}: Unknown mode {self.mode!r}. Valid values are: "
                              "same_pose, stroboscope")
-        if self.calibrate_criterion not in ("fscore", "iou"):  # strobenet.calibrate.CRITERIA
+        if self.calibrate_criterion not in CALIBRATE_CRITERIA:
             raise ValueError(f"profile {self.name!r}: Unknown calibrate_criterion {self.calibrate_criterion!r}. "
-                             "Valid values are: fscore, iou")
+                             f"Valid values are: {', '.join(CALIBRATE_CRITERIA)}")
 
     def schedule(self, items: int) -> StageSchedule:
         """Steps per stage for a training set of ``items`` items."""
@@ -349,6 +351,6 @@ class Profile:
 
 def load_strobenet_profile(name: str) -> Profile:
     """The profile ``manifests/profiles/strobenet/<name>.toml``; unknown names list the valid ones."""
-    from strobenet.training import load_profile
+    from datagen.categories import load_profile
 
     return Profile.from_dict(name, load_profile("strobenet", name))

@@ -332,23 +332,3 @@ def plot_losses(csv_path: Path, png_path: Path) -> None:
     fig.tight_layout()
     fig.savefig(png_path, dpi=100)
     plt.close(fig)
-
-
-def load_profile(kind: str, name: str) -> dict:
-    """``manifests/profiles/<kind>/<name>.toml`` as a dict; unknown names list the valid ones."""
-    from datagen.categories import manifests_dir
-
-    try:
-        import tomllib
-    except ModuleNotFoundError:  # Python 3.10
-        import tomli as tomllib
-
-    folder = manifests_dir() / "profiles" / kind
-    path = folder / f"{name}.toml"
-    if not path.exists():
-        valid = sorted(p.stem for p in folder.glob("*.toml"))
-        raise ValueError(f"Unknown {kind} profile {name!r}. Valid values are: {', '.join(valid)}")
-    try:
-        return tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as error:
-        raise ValueError(f"{path}: not valid TOML: {error}") from error
