@@ -14,6 +14,11 @@ gives them: a list of ``{"rgb": (3, H, W) float32 in [0, 1]}``):
   ``out/checkpoint.pt``; ``baselines.api.load_model(path)`` gives a model with ``num_views``
   (the only view count it accepts) and ``reconstruct(views)`` -> mesh (NOCS frame).
 
+With ``TrainData.processes`` above 1 an adapter trains through the package's own training
+command under ``torchrun`` (``python -m torch.distributed.run --standalone --nproc-per-node N
+-m strobenet.train ...``: PyTorch DDP, the profiles' batch is global, so it is the same fit),
+its output in ``<fit>/model/train.log``; the in-process entry points are used otherwise.
+
 Until a package provides its entry points, using its method raises
 :class:`MethodUnavailableError` naming what is missing. These adapters are exercised here
 only with stand-in packages (``tests/benchmark/test_methods.py``); they are not presented as
@@ -23,6 +28,8 @@ measured until a real run of the package's method is on the leaderboard.
 from __future__ import annotations
 
 import importlib
+import subprocess
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import ClassVar
@@ -42,6 +49,26 @@ from datagen.categories import load_profile
 STROBENET_ABLATIONS = ("no-consistency", "no-local-features")
 #: Sub-folder of the fit folder the package writes its run into.
 MODEL_FOLDER = "model"
+#: The log of a fit trained under torchrun, in MODEL_FOLDER's parent.
+TORCHRUN_LOG = "train.log"
+
+
+def train_under_torchrun(module: str, args: list[str], processes: int, log_path: Path) -> None:
+    """Run ``python -m module *args`` in ``processes`` DDP processes on this machine through
+    torchrun (its ``--standalone`` rendezvous picks a free port), output appended to ``log_path``.
+    A failure raises with the log's last lines; killed, the caller's resume goes on from the
+    package's checkpoints."""
+    command = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc-per-node", str(processes),
+               "-m", module, *args]
+    log_path.parent.mkdir(parents=True, exist_ok=True)
+    with open(log_path, "a") as log:
+        log.write("$ " + " ".join(command) + "\n")
+        log.flush()
+        code = subprocess.run(command, stdout=log, stderr=subprocess.STDOUT, check=False).returncode
+    if code:
+        tail = log_path.read_text(errors="replace").strip().splitlines()[-5:]
+        raise RuntimeError(f"{module} under torchrun ({processes} processes) exited with {code}; "
+                           f"{log_path} ends with: " + " | ".join(tail))
 
 
 @dataclass(frozen=True)
@@ -115,6 +142,15 @@ class StrobeNetAdapter(PackageAdapter):
     def fit(self, train_data: TrainData, config: AdapterConfig, out_dir: Path) -> None:
         train = self.entry("strobenet.train", "train_strobenet")
         out = Path(out_dir) / MODEL_FOLDER
+        if train_data.processes > 1:
+            args = ["--data", str(train_data.dataset.root), "--category", train_data.category,
+                    "--views", str(train_data.views), "--profile", config.profile, "--out", str(out),
+                    "--seed", str(train_data.seed), "--no-progress"]
+            args += ["--ablation", train_data.ablation] if train_data.ablation else []
+            args += ["--resume"] if self._resume(out) else []
+            train_under_torchrun("strobenet.train", args, train_data.processes, Path(out_dir) / TORCHRUN_LOG)
+            self.load(train_data, config, out_dir)
+            return
         summary = train(train_data.dataset.root, train_data.category, train_data.views, config.profile, out,
                         resume=self._resume(out), progress=False, seed=train_data.seed, ablation=train_data.ablation,
                         log=lambda line: None)
@@ -161,7 +197,13 @@ class OccNetAdapter(PackageAdapter):
             method=self.name, data=str(train_data.dataset.root), category=train_data.category,
             num_views=train_data.views, profile=config.profile)
         out = Path(out_dir) / MODEL_FOLDER
-        train(run, out, resume=self._resume(out), progress=False)
+        if train_data.processes > 1:
+            args = ["--method", self.name, "--data", str(train_data.dataset.root), "--category", train_data.category,
+                    "--views", str(train_data.views), "--profile", config.profile, "--out", str(out), "--no-progress"]
+            args += ["--resume"] if self._resume(out) else []
+            train_under_torchrun("baselines.train", args, train_data.processes, Path(out_dir) / TORCHRUN_LOG)
+        else:
+            train(run, out, resume=self._resume(out), progress=False)
         self.load(train_data, config, out_dir)
 
     def load(self, train_data: TrainData, config: AdapterConfig, out_dir: Path) -> None:

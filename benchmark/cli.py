@@ -153,8 +153,10 @@ def _options_option(ctx, param, values):
               help="Write one prediction-vs-truth PNG per category to REPORTS/gallery/.")
 @click.option("--workers", type=click.IntRange(min=1), default=1, show_default=True,
               help="Render processes when the dataset is rendered.")
+@click.option("--train-processes", type=click.IntRange(min=1), default=1, show_default=True,
+              help="Train each fit in this many DDP processes (torchrun); the same fit, faster on 2+ cores.")
 def run(method, category, setting, views, eval_views, profile, data, ablation, seed, options, reports, runs,
-        data_cache, verify, gallery, workers):
+        data_cache, verify, gallery, workers, train_processes):
     """Fit METHOD per category, evaluate it on the test split, write run reports, update the leaderboard.
 
     One report per eval view count (REPORTS/runs/*.json, validated against
@@ -165,6 +167,7 @@ def run(method, category, setting, views, eval_views, profile, data, ablation, s
     Examples:
       benchmark run --method mean-shape --data data/laptop --category laptop --eval-views 1
       benchmark run --method strobenet --views 2 --eval-views 1,2,4,6 --profile cpu --category laptop
+      benchmark run --method strobenet --views 2 --profile cpu --category laptop --train-processes 2
     """
     from benchmark.harness import RunConfig, run_benchmark
     from benchmark.methods import MethodUnavailableError
@@ -174,7 +177,7 @@ def run(method, category, setting, views, eval_views, profile, data, ablation, s
     config = RunConfig(method=method, categories=categories, setting=setting, views=views, eval_views=eval_views,
                        profile=profile, data=data, data_cache=data_cache, runs_dir=runs, reports_dir=reports,
                        seed=seed, ablation=ablation, method_options=options, verify=verify, gallery=gallery,
-                       workers=workers)
+                       workers=workers, train_processes=train_processes)
     try:
         outcome = user_errors(run_benchmark)(config, log=lambda line: click.echo(line, err=True))
     except MethodUnavailableError as error:
@@ -324,7 +327,10 @@ def report_command(path):
               show_default=True)
 @click.option("--data-cache", type=click.Path(file_okay=False, path_type=Path), default=Path("data/benchmark"),
               show_default=True)
-@click.option("--workers", type=click.IntRange(min=1), default=1, show_default=True)
+@click.option("--workers", type=click.IntRange(min=1), default=1, show_default=True,
+              help="Render processes when the dataset is rendered.")
+@click.option("--train-processes", type=click.IntRange(min=1), default=1, show_default=True,
+              help="Train each fit in this many DDP processes (torchrun); not part of an entry's identity.")
 @click.option("--tables", default=None, metavar="NAMES",
               help="Only these parts of the plan: comma-separated table1, table2, table3, scaling.")
 @click.option("--views", "views_filter", default=None, metavar="COUNTS", callback=_counts_option,
@@ -334,8 +340,8 @@ def report_command(path):
 @click.option("--gallery/--no-gallery", default=True, show_default=True,
               help="Write each run's prediction-vs-truth PNGs for the HTML page's gallery.")
 @click.option("--dry-run", is_flag=True, help="Print the plan and an estimate of its time; run nothing.")
-def suite(profile, category, data, seed, reports, runs, data_cache, workers, tables, views_filter, methods, gallery,
-          dry_run):
+def suite(profile, category, data, seed, reports, runs, data_cache, workers, train_processes, tables, views_filter,
+          methods, gallery, dry_run):
     """Run the paper's experiments (Tables 1-3 and the view-scaling curve) as a resumable plan.
 
     Killed at any point, the same command continues at the first unfinished run;
@@ -347,6 +353,7 @@ def suite(profile, category, data, seed, reports, runs, data_cache, workers, tab
       benchmark suite --profile cpu --category laptop
       benchmark suite --profile cpu --category laptop --views 2 --tables table1,table2,scaling
       benchmark suite --profile cpu --category laptop --methods occnet-c,occnet-f
+      benchmark suite --profile cpu --category laptop --train-processes 2   # 2 cores: fits ~2x faster
     """
     from benchmark.harness import RunConfig
     from benchmark.suite import estimate_minutes, load_state, plan_suite, run_suite, select_entries
@@ -354,7 +361,8 @@ def suite(profile, category, data, seed, reports, runs, data_cache, workers, tab
 
     categories = None if category == "all" else tuple(c.strip() for c in category.split(",") if c.strip())
     base = RunConfig(method="strobenet", categories=categories, profile=profile, data=data, data_cache=data_cache,
-                     runs_dir=runs, reports_dir=reports, seed=seed, workers=workers, gallery=gallery)
+                     runs_dir=runs, reports_dir=reports, seed=seed, workers=workers, gallery=gallery,
+                     train_processes=train_processes)
     table_names = None if tables is None else tuple(t.strip() for t in tables.split(",") if t.strip())
     method_names = None if methods is None else tuple(m.strip() for m in methods.split(",") if m.strip())
     entries = user_errors(select_entries)(plan_suite(base), table_names, views_filter, method_names)
@@ -365,7 +373,7 @@ def suite(profile, category, data, seed, reports, runs, data_cache, workers, tab
             click.echo(f"[{mark}] {entry.describe()}")
         n = len(categories) if categories else 3
         todo = [e for e in entries if e.key not in done]
-        click.echo(f"{len(todo)} of {len(entries)} runs to do; about {estimate_minutes(todo, profile, n) / 60:.1f} h "
+        click.echo(f"{len(todo)} of {len(entries)} runs to do; about {estimate_minutes(todo, profile, n, train_processes) / 60:.1f} h "
                    f"on this 2-core machine for {n} categor{'y' if n == 1 else 'ies'} (profile {profile})")
         return
     results = user_errors(run_suite)(base, log=lambda line: click.echo(line, err=True), tables=table_names,

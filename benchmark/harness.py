@@ -56,7 +56,8 @@ class RunConfig:
     data_cache / runs_dir / reports_dir: folders for rendered data, fits, reports;
     seed: global seed (>= 0); ablation: a paper ablation the method supports, or None;
     method_options: overrides of the method's config fields; verify: full ``datagen verify``;
-    gallery: write reconstruction PNGs; workers: datagen render processes.
+    gallery: write reconstruction PNGs; workers: datagen render processes;
+    train_processes: processes a fit trains in (torchrun, PyTorch DDP) where the method can.
     """
 
     method: str
@@ -75,6 +76,7 @@ class RunConfig:
     verify: bool = False
     gallery: bool = False
     workers: int = 1
+    train_processes: int = 1
 
 
 @dataclass
@@ -240,7 +242,7 @@ def run_benchmark(config: RunConfig, log: Callable[[str], None] = print) -> RunO
         method = cls()
         method_config = method.make_config(profile.name, config.method_options)
         train_data = TrainData(dataset, category, config.setting, views, config.seed, profile.name,
-                               ablation=config.ablation)
+                               ablation=config.ablation, processes=config.train_processes)
         fit_info = {"method": cls.name, "config": asdict(method_config), "config_hash": config_hash(asdict(method_config)),
                     "dataset_manifest_sha256": manifest_sha, "category": category,
                     "setting": config.setting if cls.setting_specific_fit else None, "train_views": views,

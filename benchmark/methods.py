@@ -79,6 +79,8 @@ class TrainData:
     seed: the global seed (derive every generator from it); profile: "smoke" | "cpu" | "paper",
     the name of the method's own profile file under ``manifests/profiles/``.
     ablation: None or the name of a paper ablation the method supports.
+    processes: training processes on this machine; above 1 a method that can trains under
+    ``torchrun`` (PyTorch DDP) — how it trains, not what: the fit's config is the same.
     """
 
     dataset: Dataset
@@ -89,6 +91,7 @@ class TrainData:
     profile: str
     split: str = "train"
     ablation: str | None = None
+    processes: int = 1
 
 
 class MethodUnavailableError(NotImplementedError):

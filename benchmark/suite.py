@@ -34,8 +34,12 @@ FIT_MINUTES = {"smoke": {"strobenet": 0.3, "occnet": 0.2, "mean-shape": 0.1},
                "cpu": {"strobenet": 50.0, "occnet": 15.0, "mean-shape": 0.5},
                "paper": {"strobenet": 3000.0, "occnet": 1500.0, "mean-shape": 2.0}}
 EVAL_MINUTES = {"smoke": 0.2, "cpu": 4.0, "paper": 30.0}
+#: Fit speed-up with ``--train-processes 2`` on the 2-core machine, by method family: StrobeNet's
+#: cpu fit took 2870 s in one process and 1607 s in two (strobenet/README.md). Not measured for
+#: the others, so none is assumed.
+TWO_PROCESS_SPEEDUP = {"strobenet": 1.79}
 #: RunConfig fields that change how a run works, not what it measures.
-OPERATIONAL_FIELDS = ("workers", "gallery", "verify")
+OPERATIONAL_FIELDS = ("workers", "gallery", "verify", "train_processes")
 
 
 @dataclass(frozen=True)
@@ -48,7 +52,7 @@ class SuiteEntry:
     def key(self) -> str:
         """Identifies the entry's result: the run's fields and the method's full config (for the
         model packages, their training profile's contents: an edited profile is redone).
-        Operational options (render processes, gallery PNGs, full verification) are left out, so
+        Operational options (render and training processes, gallery PNGs, full verification) are left out, so
         resuming with other ones skips what is done."""
         fields = {k: v for k, v in asdict(self.config).items() if k not in OPERATIONAL_FIELDS}
         method = get_method(self.config.method)()
@@ -110,13 +114,14 @@ def select_entries(entries: list[SuiteEntry], tables=None, views=None, methods=N
     return out
 
 
-def estimate_minutes(entries: list[SuiteEntry], profile: str, categories: int) -> float:
+def estimate_minutes(entries: list[SuiteEntry], profile: str, categories: int, processes: int = 1) -> float:
     fits = FIT_MINUTES.get(profile, FIT_MINUTES["cpu"])
     total = 0.0
     for entry in entries:
         family = "occnet" if entry.config.method.startswith("occnet") else entry.config.method
         if entry.fits:
-            total += fits.get(family, 0.0) * categories
+            speedup = TWO_PROCESS_SPEEDUP.get(family, 1.0) if processes >= 2 else 1.0
+            total += fits.get(family, 0.0) * categories / speedup
         total += EVAL_MINUTES.get(profile, 2.0) * categories * len(entry.config.eval_views or (1,))
     return total
 

@@ -70,7 +70,7 @@ def measure_profile(name: str, steps: int = 5, checkpoint: str | None = None, ca
                     device: str = "auto", inference: bool = True) -> dict:
     """Measure one profile in this process (see the module docstring); ``category`` is a name or a
     :class:`strobenet.config.CategorySpec`. Under torchrun every process trains its own batch in
-    DistributedDataParallel and samples/s counts all of them (the effective batch)."""
+    DistributedDataParallel on its share of the profile's (global) batch; samples/s counts the whole batch."""
     import torch
 
     from strobenet.config import load_strobenet_profile
@@ -107,7 +107,11 @@ def measure_profile(name: str, steps: int = 5, checkpoint: str | None = None, ca
             trained = torch.nn.parallel.DistributedDataParallel(
                 model, device_ids=[dev.index] if dev.type == "cuda" else None)
         optimizer = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=1e-5)
-        batch = move_to(synthetic_batch(config, batch_size, profile.views, points, generator), dev)
+        if batch_size % dist_info.world_size:
+            raise ValueError(f"profile {name}: batch_size {batch_size} (the global batch) cannot be split over "
+                             f"{dist_info.world_size} processes")
+        share = batch_size // dist_info.world_size  # the profile's batch is global (strobenet/training.py)
+        batch = move_to(synthetic_batch(config, share, profile.views, points, generator), dev)
         times = []
         for i in range(steps + 1):
             _sync(dev)
@@ -120,7 +124,7 @@ def measure_profile(name: str, steps: int = 5, checkpoint: str | None = None, ca
             if i:
                 times.append(time.perf_counter() - t)
         step = statistics.median(times)
-        items = batch_size * dist_info.world_size
+        items = batch_size
         result[stage_name] = {"batch_items": items, "views": profile.views, "step_s": round(step, 4),
                               "samples_per_s": round(items / step, 2), "steps_timed": steps}
     result["peak_rss_mb"] = round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)
@@ -209,7 +213,7 @@ def format_results(results: list[dict]) -> str:
 def format_ddp(results: list[dict]) -> str:
     load = os.getloadavg()
     lines = [f"load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} on {os.cpu_count()} cores; DDP "
-             f"({'gloo' if results and results[0]['device'] == 'cpu' else 'nccl'}), effective batch = items x processes",
+             f"({'gloo' if results and results[0]['device'] == 'cpu' else 'nccl'}), the profile's batch split over the processes",
              f"{'profile':8s} {'procs':>5s} {'threads':>7s} {'stage1 items':>12s} {'samples/s':>9s} {'e2e items':>9s} "
              f"{'samples/s':>9s} {'speed-up':>8s}"]
     base = results[0] if results else None

@@ -176,9 +176,9 @@ def train_command(data, category, views, profile, out, resume, device, num_worke
       strobenet train --data data --category oven --profile smoke --out runs/smoke
       strobenet train --data data --category laptop --profile cpu --out runs/laptop --resume
       strobenet train --data data --category laptop --profile cpu --ablation no-local-features --out runs/nolf
-      torchrun --nproc-per-node 2 -m strobenet.train --data data --category laptop --profile paper --out runs/p
-      torchrun --nproc-per-node 2 -m strobenet.train --data data --category laptop --profile cpu \\
-          --set batch_size=4 --set end_to_end_batch_size=4 --out runs/laptop   # same effective batch of 8
+      torchrun --nproc-per-node 2 -m strobenet.train --data data --category laptop --profile cpu --out runs/l2
+      torchrun --nproc-per-node 8 -m strobenet.train --data data --category laptop --profile paper \\
+          --set batch_size=8 --out runs/paper   # the batch is global: 1 item per process
     """
     overrides = parse_assignments(options, "--set")
     summary = train_strobenet(data, category, views, profile, out, resume=resume, progress=progress,

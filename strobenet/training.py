@@ -13,8 +13,9 @@ harness does the rest:
 - a progress bar, a CSV of every logged step, a PNG of the loss curves at the end;
 - NaN/inf losses stop the run with a clear message;
 - CPU by default, CUDA when present; PyTorch DDP when started by ``torchrun``
-  (gloo on CPU, NCCL on GPUs; only rank 0 writes anything). The effective batch
-  is ``batch_size * world_size``.
+  (gloo on CPU, NCCL on GPUs; only rank 0 writes anything). ``batch_size`` is
+  the global batch, split evenly over the processes, so a config means the same
+  training in one process or many (it must be divisible by their number).
 """
 
 from __future__ import annotations
@@ -38,7 +39,7 @@ CHECKPOINT_NAME = "checkpoint.pt"
 
 @dataclass(frozen=True)
 class TrainConfig:
-    """steps: optimiser steps; batch_size: items per step per process; lr/betas: Adam;
+    """steps: optimiser steps; batch_size: items per step, all processes together; lr/betas: Adam;
     log_every/checkpoint_every: in steps; num_workers: DataLoader processes; device: auto|cpu|cuda;
     lr_schedule: constant, or cosine (from lr at step 0 to lr * lr_final_fraction at the last
     step; the rate is a function of the step alone, so a resumed run follows the same curve)."""
@@ -142,15 +143,18 @@ def select_device(name: str, dist_info: DistInfo = DistInfo()) -> torch.device:
 class StepBatchSampler(torch.utils.data.Sampler):
     """Yields one list of dataset indices per step in ``[start, steps)``.
 
-    Step ``s`` draws a global batch of ``batch_size * world_size`` indices from a
-    generator seeded by (seed, s) — an epoch-free, resumable order — and this
-    rank takes its own slice.
+    Step ``s`` draws a global batch of ``batch_size`` indices from a generator seeded
+    by (seed, s) — an epoch-free, resumable order — and each rank takes its own
+    ``batch_size / world_size`` slice: any number of processes sees the same items.
     """
 
     def __init__(self, length: int, batch_size: int, steps: int, start: int = 0, seed: int = 0,
                  dist_info: DistInfo = DistInfo()):
         if length < 1:
             raise ValueError("the training set is empty")
+        if batch_size % dist_info.world_size:
+            raise ValueError(f"batch_size {batch_size} (the global batch) cannot be split evenly over "
+                             f"{dist_info.world_size} processes; set it to a multiple of {dist_info.world_size}")
         self.length, self.batch_size, self.steps, self.start, self.seed = length, batch_size, steps, start, seed
         self.dist = dist_info
 
@@ -158,12 +162,11 @@ class StepBatchSampler(torch.utils.data.Sampler):
         return max(self.steps - self.start, 0)
 
     def __iter__(self) -> Iterator[list[int]]:
-        world = self.dist.world_size
+        size, share = self.batch_size, self.batch_size // self.dist.world_size
         for step in range(self.start, self.steps):
             rng = np.random.default_rng([self.seed, step])
-            size = self.batch_size * world
             indices = rng.permutation(self.length)[:size] if size <= self.length else rng.integers(0, self.length, size)
-            yield indices[self.dist.rank * self.batch_size:(self.dist.rank + 1) * self.batch_size].tolist()
+            yield indices[self.dist.rank * share:(self.dist.rank + 1) * share].tolist()
 
 
 def move_to(batch, device: torch.device):

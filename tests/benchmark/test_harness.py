@@ -178,3 +178,19 @@ def test_the_real_package_runs_end_to_end_on_its_smoke_profile(tmp_path, rendere
     assert report["status"] == "complete" and report["categories"]["laptop"]["iou"]["n"] == 2
     if name == "strobenet":
         assert 0 < report["method"]["fitted"]["laptop"]["mesh_threshold"] < 1
+
+
+@pytest.mark.slow
+def test_a_fit_trained_in_two_ddp_processes_is_the_same_fit_as_one_process_would_make(tmp_path, rendered_data):
+    why = _real_package_ready("strobenet")
+    if why:
+        pytest.skip(why)
+    run = dict(method="strobenet", views=1, categories=("laptop",), method_options={})
+    outcome = run_benchmark(config(tmp_path, rendered_data, train_processes=2, **run), log=lambda s: None)
+    ((_, _, report),) = outcome.reports
+    assert report["status"] == "complete" and report["train_reused"] is False
+    (log,) = (tmp_path / "runs" / "strobenet" / "laptop").glob("*/train.log")
+    assert "torch.distributed.run --standalone --nproc-per-node 2 -m strobenet.train" in log.read_text()
+    again = run_benchmark(config(tmp_path, rendered_data, **run), log=lambda s: None)  # 1 process: reused
+    assert again.reports[0][2]["train_reused"] is True
+    assert again.reports[0][2]["method"]["config_hash"] == report["method"]["config_hash"]

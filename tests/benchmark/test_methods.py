@@ -256,6 +256,41 @@ def test_the_strobenet_adapter_drives_the_package_entry_points(monkeypatch, tmp_
     assert record.trained[-1]["ablation"] == "no-consistency"
 
 
+@pytest.mark.parametrize(("method", "package", "module"), [("strobenet", "strobenet", "strobenet.train"),
+                                                          ("occnet-c", "baselines", "baselines.train")])
+def test_with_several_processes_an_adapter_trains_through_the_package_command_under_torchrun(
+        monkeypatch, tmp_path, method, package, module):
+    import subprocess
+
+    import benchmark.adapters as adapters
+
+    record = install_fake_package(monkeypatch, package, num_views=2)
+    root = write_fake_dataset(tmp_path / "fake", train=1, test=1, poses=1, views=2)
+    commands = []
+
+    def fake_run(command, stdout, stderr, check):
+        commands.append(command)
+        out = Path(command[command.index("--out") + 1])
+        out.mkdir(parents=True, exist_ok=True)
+        (out / ("model.pt" if package == "strobenet" else "checkpoint.pt")).write_text("weights")
+        return subprocess.CompletedProcess(command, 0)
+
+    monkeypatch.setattr(adapters.subprocess, "run", fake_run)
+    adapter = get_method(method)()
+    train = TrainData(open_dataset(root), "laptop", "canonical", 2, 7, "smoke", processes=2)
+    adapter.fit(train, adapter.make_config("smoke"), tmp_path / "fit")
+    (command,) = commands
+    assert command[1:7] == ["-m", "torch.distributed.run", "--standalone", "--nproc-per-node", "2", "-m"]
+    assert command[7] == module and not record.trained  # the in-process entry point was not used
+    assert command[command.index("--views") + 1] == "2" and command[command.index("--profile") + 1] == "smoke"
+    assert "--resume" not in command and record.loaded  # then loaded like an in-process fit
+    assert (tmp_path / "fit" / "train.log").read_text().startswith("$ ")
+
+    monkeypatch.setattr(adapters.subprocess, "run", lambda command, **kw: subprocess.CompletedProcess(command, 3))
+    with pytest.raises(RuntimeError, match=f"{module} under torchrun \\(2 processes\\) exited with 3; .*train.log"):
+        adapter.fit(train, adapter.make_config("smoke"), tmp_path / "fit")  # (a second try resumes the folder)
+
+
 def test_the_occnet_adapter_reports_its_fixed_view_count(monkeypatch, tmp_path):
     record = install_fake_package(monkeypatch, "baselines", num_views=2)
     root = write_fake_dataset(tmp_path / "fake", train=1, test=1, poses=1, views=2)

@@ -21,5 +21,5 @@ def test_perf_ddp_reports_samples_per_second_per_process_count():
     assert result.exit_code == 0, result.output
     one, two = json.loads(result.output)
     assert (one["processes"], two["processes"]) == (1, 2)
-    assert two["stage1"]["batch_items"] == 2 * one["stage1"]["batch_items"]  # the effective batch
+    assert two["stage1"]["batch_items"] == one["stage1"]["batch_items"]  # the global batch, split over 2
     assert all(r[s]["samples_per_s"] > 0 for r in (one, two) for s in ("stage1", "end_to_end"))

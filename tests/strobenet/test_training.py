@@ -103,8 +103,11 @@ def test_step_sampler_is_a_function_of_step_and_rank():
     assert full[6:] == tail
     r0 = list(StepBatchSampler(100, 4, 10, seed=3, dist_info=DistInfo(0, 2)))
     r1 = list(StepBatchSampler(100, 4, 10, seed=3, dist_info=DistInfo(1, 2)))
-    for a, b in zip(r0, r1, strict=True):
+    for a, b, whole in zip(r0, r1, list(StepBatchSampler(100, 4, 10, seed=3)), strict=True):
         assert not set(a) & set(b)
+        assert len(a) == len(b) == 2 and a + b == whole  # the global batch, split: the same items as 1 process
+    with pytest.raises(ValueError, match="cannot be split evenly over 2 processes"):
+        StepBatchSampler(100, 3, 10, dist_info=DistInfo(0, 2))
 
 
 def test_cosine_schedule_is_a_function_of_the_step_and_resumes_exactly(tmp_path):
