@@ -15,7 +15,7 @@ profile and the reconstruction volume, so ``baselines.api.load_model`` needs not
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 
 import click
@@ -86,7 +86,7 @@ class OccNetProfile:
 class OccNetRun:
     """One training run: method (occnet-c | occnet-f), data (dataset folder), category,
     num_views (V), profile (name in manifests/profiles/occnet/), pretrained (optional path of a
-    torchvision resnet18 state dict for the encoder)."""
+    torchvision resnet18 state dict for the encoder), seed (None: the profile's)."""
 
     method: str
     data: str
@@ -94,6 +94,7 @@ class OccNetRun:
     num_views: int
     profile: str = "cpu"
     pretrained: str | None = None
+    seed: int | None = None
 
 
 class ResampledItems:
@@ -158,6 +159,8 @@ def train_occnet(run: OccNetRun, out: str | Path, *, resume: bool = False, progr
     from strobenet.training import TrainConfig, train
 
     profile = profile or OccNetProfile.load(run.profile)
+    if run.seed is not None:
+        profile = replace(profile, seed=int(run.seed))
     items, volume = training_items(run, profile)
     model_config = OccNetConfig(run.method, run.num_views, profile.image_size)
     torch.manual_seed(profile.seed)  # initial weights (load_model(untrained=True) rebuilds them)
@@ -183,9 +186,10 @@ def train_occnet(run: OccNetRun, out: str | Path, *, resume: bool = False, progr
 @click.option("--resume", is_flag=True, help="Continue the checkpoint in --out.")
 @click.option("--pretrained", type=click.Path(exists=True, dir_okay=False), default=None,
               help="A torchvision resnet18 state dict (.pth) to start the encoder from.")
+@click.option("--seed", type=click.IntRange(min=0), default=None, help="Seed [default: the profile's].")
 @click.option("--progress/--no-progress", default=True, show_default=True)
 @user_errors
-def main(method, data, category, num_views, profile, out, resume, pretrained, progress):
+def main(method, data, category, num_views, profile, out, resume, pretrained, seed, progress):
     """Train OccNet-C or OccNet-F for a fixed number of views.
 
     \b
@@ -196,7 +200,7 @@ def main(method, data, category, num_views, profile, out, resume, pretrained, pr
       python -m baselines.train ... --out runs/c2 --resume
     """
     passive_openmp()
-    result = train_occnet(OccNetRun(method, data, category, num_views, profile, pretrained), out,
+    result = train_occnet(OccNetRun(method, data, category, num_views, profile, pretrained, seed), out,
                           resume=resume, progress=progress)
     if result.checkpoint is not None:  # under torchrun, rank 0 alone reports
         click.echo(f"{method}: {result.steps} steps in {result.seconds:.1f} s, last loss "

@@ -195,11 +195,12 @@ class OccNetAdapter(PackageAdapter):
         train = self.entry("baselines.train", "train_occnet")
         run = self.entry("baselines.train", "OccNetRun")(
             method=self.name, data=str(train_data.dataset.root), category=train_data.category,
-            num_views=train_data.views, profile=config.profile)
+            num_views=train_data.views, profile=config.profile, seed=train_data.seed)
         out = Path(out_dir) / MODEL_FOLDER
         if train_data.processes > 1:
             args = ["--method", self.name, "--data", str(train_data.dataset.root), "--category", train_data.category,
-                    "--views", str(train_data.views), "--profile", config.profile, "--out", str(out), "--no-progress"]
+                    "--views", str(train_data.views), "--profile", config.profile, "--out", str(out),
+                    "--seed", str(train_data.seed), "--no-progress"]
             args += ["--resume"] if self._resume(out) else []
             train_under_torchrun("baselines.train", args, train_data.processes, Path(out_dir) / TORCHRUN_LOG)
         else:

@@ -41,6 +41,17 @@ def test_an_existing_run_needs_resume(smoke_run):
     assert "3 steps" in result.output
 
 
+def test_seed_option_overrides_the_profile_seed_everywhere_it_is_used(smoke_run, tmp_path):
+    data, out = smoke_run
+    result = _train(data, tmp_path / "seeded", "--seed", "5")
+    assert result.exit_code == 0, result.output
+    seeded = load_checkpoint(tmp_path / "seeded" / "checkpoint.pt")
+    assert seeded["config"]["profile"]["seed"] == 5 and seeded["config"]["train"]["seed"] == 5
+    default = load_checkpoint(out / "checkpoint.pt")
+    assert default["config"]["train"]["seed"] == 0  # the smoke profile's
+    assert any((a != b).any() for a, b in zip(seeded["model"].values(), default["model"].values(), strict=True))
+
+
 @pytest.mark.parametrize("args, message", [
     (["--profile", "nope"], "Unknown occnet profile 'nope'. Valid values are: cpu, paper, smoke"),
     (["--category", "oven"], "Unknown category 'oven'"),

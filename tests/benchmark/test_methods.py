@@ -220,6 +220,7 @@ def install_fake_package(monkeypatch, package: str, num_views: int | None = None
             category: str
             num_views: int
             profile: str = "cpu"
+            seed: int | None = None
 
         def train_occnet(run, out, *, resume, progress):
             record.trained.append(run)
@@ -298,7 +299,7 @@ def test_the_occnet_adapter_reports_its_fixed_view_count(monkeypatch, tmp_path):
     adapter.fit(TrainData(open_dataset(root), "laptop", "input", 2, 0, "cpu"), adapter.make_config("cpu"),
                 tmp_path / "fit")
     (run,) = record.trained
-    assert (run.method, run.category, run.num_views, run.profile) == ("occnet-f", "laptop", 2, "cpu")
+    assert (run.method, run.category, run.num_views, run.profile, run.seed) == ("occnet-f", "laptop", 2, "cpu", 0)
     assert adapter.num_views_supported == (2,)
     assert isinstance(adapter.predict([{"rgb": np.zeros((3, 4, 4), np.float32)}] * 2).mesh, trimesh.Trimesh)
 
