@@ -13,10 +13,12 @@
    written (``reports_dir/runs/<run id>.json``), and the leaderboard updated.
 
 Killed at any point, the same call resumes: finished fits are reused, evaluations redone.
+A fit's wall time is summed over the attempts it took (:class:`FitClock`).
 """
 
 from __future__ import annotations
 
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
@@ -43,6 +45,46 @@ from datagen.seeding import rng_for
 from datagen.verify import sha256_of
 
 FIT_RECORD = "fit.json"
+#: Wall seconds a fit has spent so far, over every attempt (see FitClock).
+FIT_CLOCK = "fit_clock.json"
+
+
+class FitClock:
+    """The wall time of a fit over all its attempts, so a fit killed and resumed reports what it
+    really took. While a fit runs, a thread writes the running total to ``path`` every ``every``
+    seconds (atomically); the next attempt starts from it, so a kill loses at most ``every``."""
+
+    def __init__(self, path: Path, every: float = 30.0):
+        self.path, self.every = Path(path), float(every)
+        self.before = 0.0
+        if self.path.exists():
+            try:
+                self.before = float(read_json(self.path, "fit clock")["spent_s"])
+            except (ReportError, KeyError, TypeError, ValueError):
+                self.before = 0.0  # a damaged clock only loses the earlier attempts' time
+        self._start = time.perf_counter()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._beat, name="fit-clock", daemon=True)
+
+    def spent(self) -> float:
+        return self.before + time.perf_counter() - self._start
+
+    def _write(self) -> None:
+        atomic_write_json(self.path, {"spent_s": round(self.spent(), 1)})
+
+    def _beat(self) -> None:
+        while not self._stop.wait(self.every):
+            self._write()
+
+    def __enter__(self) -> FitClock:
+        self._start = time.perf_counter()
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._stop.set()
+        self._thread.join()
+        self._write()
 
 
 @dataclass(frozen=True)
@@ -168,9 +210,11 @@ def fit_or_load(method: Method, train_data: TrainData, method_config, fit_info: 
                 return float(record.get("train_wall_s", 0.0)), True
     log(f"{method.name} {train_data.category}: fitting into {fit_dir}")
     fit_dir.mkdir(parents=True, exist_ok=True)
-    start = time.perf_counter()
-    method.fit(train_data, method_config, fit_dir)
-    seconds = time.perf_counter() - start
+    with FitClock(fit_dir / FIT_CLOCK) as clock:
+        if clock.before:
+            log(f"{method.name} {train_data.category}: resuming a fit that has run {clock.before:.0f} s")
+        method.fit(train_data, method_config, fit_dir)
+    seconds = clock.spent()
     atomic_write_json(record_path, {"fit": fit_info, "complete": True, "train_wall_s": seconds, "date": now_iso(),
                                     "code_version": code_version()})
     return seconds, False

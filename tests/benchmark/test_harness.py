@@ -194,3 +194,43 @@ def test_a_fit_trained_in_two_ddp_processes_is_the_same_fit_as_one_process_would
     again = run_benchmark(config(tmp_path, rendered_data, **run), log=lambda s: None)  # 1 process: reused
     assert again.reports[0][2]["train_reused"] is True
     assert again.reports[0][2]["method"]["config_hash"] == report["method"]["config_hash"]
+
+
+def test_a_fit_killed_and_resumed_reports_the_wall_time_of_every_attempt(tmp_path):
+    import json
+    import time
+    import types
+
+    from benchmark.harness import FIT_CLOCK, FitClock, fit_or_load
+
+    class Interrupted(Exception):
+        pass
+
+    class Sleeper:
+        name, attempts = "sleeper", 0
+
+        def fit(self, train_data, config, out_dir):
+            self.attempts += 1
+            time.sleep(0.3)
+            if self.attempts == 1:
+                raise Interrupted  # stands in for a kill after the clock's last beat
+
+    method, train = Sleeper(), types.SimpleNamespace(category="laptop")
+    fit_info = {"method": "sleeper", "seed": 0}
+    with pytest.raises(Interrupted):
+        fit_or_load(method, train, None, fit_info, tmp_path, log=lambda s: None)
+    (clock,) = tmp_path.glob(f"sleeper/laptop/*/{FIT_CLOCK}")
+    first = json.loads(clock.read_text())["spent_s"]
+    assert first >= 0.3
+    lines = []
+    seconds, reused = fit_or_load(method, train, None, fit_info, tmp_path, log=lines.append)
+    assert not reused and seconds >= first + 0.3 and any("has run" in line for line in lines)
+    record = json.loads((clock.parent / "fit.json").read_text())
+    assert record["complete"] and record["train_wall_s"] == seconds
+
+    beating = FitClock(tmp_path / "beat.json", every=0.05)
+    with beating:
+        time.sleep(0.3)
+        assert json.loads((tmp_path / "beat.json").read_text())["spent_s"] > 0  # written while it runs
+    (tmp_path / "beat.json").write_text("{not json")
+    assert FitClock(tmp_path / "beat.json").before == 0.0  # a damaged clock loses only the earlier time
