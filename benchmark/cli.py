@@ -253,6 +253,7 @@ def leaderboard_command(reports, rebuild, write_page):
     """
     from benchmark.leaderboard import (
         LEADERBOARD_NAME,
+        current_configs,
         markdown,
         read_leaderboard,
         rebuild_leaderboard,
@@ -264,14 +265,15 @@ def leaderboard_command(reports, rebuild, write_page):
     def body():
         path = reports / LEADERBOARD_NAME
         if rebuild:
-            board = rebuild_leaderboard(path, reports / "runs")
+            board = rebuild_leaderboard(path, reports / "runs", current=current_configs)
         elif not path.exists():
             raise ValueError(f"{path}: no leaderboard yet; run `benchmark run` first (or --rebuild from reports)")
         else:
             board = read_leaderboard(path)
-        click.echo(markdown(board))
+        current = current_configs(board["entries"])
+        click.echo(markdown(board, current))
         if write_page:
-            click.echo(f"wrote {write_html(board, reports)}", err=True)
+            click.echo(f"wrote {write_html(board, reports, current)}", err=True)
 
     body()
 
@@ -286,11 +288,15 @@ def compare_paper_command(reports):
     Examples:
       benchmark compare-paper
     """
-    from benchmark.leaderboard import LEADERBOARD_NAME, read_leaderboard
+    from benchmark.leaderboard import LEADERBOARD_NAME, current_configs, read_leaderboard
     from benchmark.paper import compare_paper
     from datagen.cli_common import user_errors
 
-    click.echo(user_errors(lambda: compare_paper(read_leaderboard(reports / LEADERBOARD_NAME)))())
+    def body():
+        board = read_leaderboard(reports / LEADERBOARD_NAME)
+        return compare_paper(board, current_configs(board["entries"]))
+
+    click.echo(user_errors(body)())
 
 
 @main.command("report")

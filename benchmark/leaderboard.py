@@ -19,7 +19,7 @@ import contextlib
 import fcntl
 import html
 import os
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 from benchmark.report import (
@@ -106,12 +106,14 @@ def locked(path: Path) -> Iterator[None]:
             fcntl.flock(lock.fileno(), fcntl.LOCK_UN)
 
 
-def merge_entry(board: dict, entry: dict) -> str:
-    """Put ``entry`` on ``board`` if it is the best of its key; returns "added", "replaced" or "kept"."""
+def merge_entry(board: dict, entry: dict, current: bool = False) -> str:
+    """Put ``entry`` on ``board`` if it is the best of its key; returns "added", "replaced" or "kept".
+    An entry of another config replaces the key's entry when it is newer, or when ``current``
+    (it was run with the method's config as it is now)."""
     key = entry_key(entry)
     for i, old in enumerate(board["entries"]):
         if entry_key(old) == key:
-            superseded = old.get("config_hash") != entry["config_hash"] and entry["date"] >= old["date"]
+            superseded = old.get("config_hash") != entry["config_hash"] and (current or entry["date"] >= old["date"])
             if superseded or (old.get("config_hash") == entry["config_hash"] and is_better(entry, old)):
                 board["entries"][i] = entry
                 return "replaced"
@@ -136,14 +138,23 @@ def update_leaderboard(path: Path, report: dict, report_path: Path) -> str:
     return outcome
 
 
-def rebuild_leaderboard(path: Path, reports_dir: Path) -> dict:
-    """Rebuild the leaderboard at ``path`` from every report ``reports_dir/*.json`` (each validated)."""
+def rebuild_leaderboard(path: Path, reports_dir: Path, current: Callable[[list[dict]], dict] | dict | None = None
+                        ) -> dict:
+    """Rebuild the leaderboard at ``path`` from every report ``reports_dir/*.json`` (each validated).
+    ``current``: the methods' configs as they are now (see :func:`current_configs`; or a function of
+    the entries giving them): a key that has a run of its method's current config keeps the best of
+    those, whatever the dates; otherwise the newest config's best, as when the runs landed."""
     path = Path(path)
     board = empty_board()
+    entries = []
     for report_path in sorted(Path(reports_dir).glob("*.json")):
         report = read_report(report_path)
         if report["status"] == "complete":
-            merge_entry(board, entry_from_report(report, report_path, path.parent))
+            entries.append(entry_from_report(report, report_path, path.parent))
+    wanted = current(entries) if callable(current) else (current or {})
+    is_current = [wanted.get((e["method"], e["profile"])) == e["config_hash"] for e in entries]
+    for entry, now in sorted(zip(entries, is_current, strict=True), key=lambda pair: pair[1]):
+        merge_entry(board, entry, current=now)
     board["entries"].sort(key=_sort_key)
     with locked(path):
         validate(board, LEADERBOARD_SCHEMA, path)
@@ -173,11 +184,45 @@ def ordered_categories(entries: list[dict]) -> list[str]:
     return [c for c in PAPER_CATEGORIES if c in names] + sorted(names - set(PAPER_CATEGORIES))
 
 
+#: Marks an entry measured with an older config of its method (see :func:`mark_stale`).
+STALE_MARK = "†"
+STALE_LINE = (f"{STALE_MARK} run with another config of the method than it has now (say, before its profile was "
+              "edited): not comparable with the others until re-run (`benchmark suite` redoes it).")
+
+
+def current_configs(entries: list[dict]) -> dict[tuple[str, str], str]:
+    """(method, profile) -> the hash of that method's config for that profile as it is now (for
+    the model packages: their profile file's contents). Methods that cannot make one here (not
+    registered, profile gone) are left out, and their entries are never marked."""
+    from dataclasses import asdict
+
+    from benchmark.methods import get_method
+    from benchmark.report import config_hash
+
+    out = {}
+    for method, profile in {(e["method"], e["profile"]) for e in entries}:
+        try:
+            out[(method, profile)] = config_hash(asdict(get_method(method)().make_config(profile)))
+        except Exception:  # noqa: BLE001 - an unknown method or profile only means "cannot tell"
+            continue
+    return out
+
+
+def mark_stale(entries: list[dict], current: dict[tuple[str, str], str] | None = None) -> list[dict]:
+    """Copies of ``entries`` with ``stale``: True where ``current`` (see :func:`current_configs`)
+    knows the entry's method and profile and the entry was run with another config. A run of a
+    new config supersedes an entry of its key when it lands; until every key is re-run, the
+    older config's entries stay and are marked. Without ``current`` nothing is marked."""
+    current = current or {}
+    return [dict(e, stale=(e["method"], e["profile"]) in current
+                 and e.get("config_hash") != current[(e["method"], e["profile"])]) for e in entries]
+
+
 def _label(entry: dict) -> str:
     label = entry["method"] + (f" ({entry['ablation']})" if entry["ablation"] else "")
     if entry["train_views"] is not None and entry["train_views"] != entry["eval_views"]:
         label += f" [trained on {entry['train_views']}]"
-    return label
+    return label + (f" {STALE_MARK}" if entry.get("stale") else "")
 
 
 def groups(board: dict) -> dict[tuple[str, str], list[dict]]:
@@ -223,7 +268,8 @@ def ablation_table(entries: list[dict]) -> tuple[list[str], list[list[str]]] | N
     header = ["Views", "Variant"] + [f"{c} {m}" for c in categories for m in ("CD", "IoU")] + ["mean CD", "mean IoU"]
     rows = []
     for e in sorted(chosen, key=lambda e: (e["eval_views"], e["method"], e["ablation"] or "")):
-        cells = [str(e["eval_views"]), _label(e) if e["ablation"] else f"{e['method']} (full)"]
+        full = f"{e['method']} (full)" + (f" {STALE_MARK}" if e.get("stale") else "")
+        cells = [str(e["eval_views"]), _label(e) if e["ablation"] else full]
         for c in categories:
             s = e["per_category"].get(c)
             cells += [_fmt(s["cd"], s["cd_std"]), _fmt(s["iou"], s["iou_std"])] if s else ["-", "-"]
@@ -248,13 +294,14 @@ def view_scaling_table(entries: list[dict]) -> tuple[list[str], list[list[str]]]
         cells = [method, setting, "-" if train is None else str(train)]
         for q in counts:
             e = by_views.get(q)
-            cells.append(f"{_fmt(e['means']['cd'])} / {_fmt(e['means']['iou'])}" if e else "-")
+            mark = f" {STALE_MARK}" if e and e.get("stale") else ""
+            cells.append(f"{_fmt(e['means']['cd'])} / {_fmt(e['means']['iou'])}{mark}" if e else "-")
         rows.append(cells)
     return header, rows
 
 
 def tables(entries: list[dict]) -> list[tuple[str, tuple[list[str], list[list[str]]]]]:
-    """(title, (header, rows)) of every table that has rows."""
+    """(title, (header, rows)) of every table that has rows (entries with ``stale`` marked)."""
     made = [("Table 1: articulation-canonicalised shape", paper_table(entries, "canonical")),
             ("Table 2: shape in the input (first view's) articulation", paper_table(entries, "input")),
             ("Table 3: ablations", ablation_table(entries)),
@@ -266,12 +313,14 @@ UNITS_LINE = ("CD = Chamfer-L2 x1000 (NOCS units²), IoU in %, mean ± std over 
               "score IoU 0 and the run's worst CD. Absolute CD is not comparable with the paper's; ratios are.")
 
 
-def markdown(board: dict) -> str:
-    """The leaderboard as Markdown tables, one section per (profile, dataset)."""
+def markdown(board: dict, current: dict | None = None) -> str:
+    """The leaderboard as Markdown tables, one section per (profile, dataset); entries of another
+    config than ``current`` (:func:`current_configs`) marked."""
     if not board["entries"]:
         return "No runs on the leaderboard yet (run `benchmark run`).\n"
     out = []
     for (profile, dataset), entries in groups(board).items():
+        entries = mark_stale(entries, current)
         out.append(f"## Profile `{profile}`, dataset `{dataset}`\n")
         for title, (header, rows) in tables(entries):
             out.append(f"### {title}\n")
@@ -280,6 +329,8 @@ def markdown(board: dict) -> str:
             out.extend("| " + " | ".join(row) + " |" for row in rows)
             out.append("")
         out.append(UNITS_LINE + "\n")
+        if any(e["stale"] for e in entries):
+            out.append(STALE_LINE + "\n")
     return "\n".join(out)
 
 
@@ -367,7 +418,7 @@ def _gallery(board: dict, folder: Path) -> list[tuple[Path, str]]:
     return figures
 
 
-def write_html(board: dict, out_dir: Path) -> Path:
+def write_html(board: dict, out_dir: Path, current: dict | None = None) -> Path:
     """Write ``out_dir/index.html`` with the tables, plots (``out_dir/plots/*.png``) and the gallery of
     the leaderboard runs' reconstruction PNGs in ``out_dir/gallery/``; returns the page's path."""
     out_dir = Path(out_dir)
@@ -381,8 +432,11 @@ def write_html(board: dict, out_dir: Path) -> Path:
         parts.append("<p>No runs yet.</p>")
     for index, ((profile, dataset), entries) in enumerate(groups(board).items()):
         parts.append(f"<h2>Profile <code>{html.escape(profile)}</code>, dataset <code>{html.escape(dataset)}</code></h2>")
+        entries = mark_stale(entries, current)
         for title, (header, rows) in tables(entries):
             parts.append(f"<h3>{html.escape(title)}</h3>" + _html_table(header, rows))
+        if any(e["stale"] for e in entries):
+            parts.append(f"<p>{html.escape(STALE_LINE)}</p>")
         for name, caption in _plots(entries, out_dir / "plots", f"group{index}-{profile}-{dataset}"):
             parts.append(f"<figure><img src='plots/{html.escape(name)}'><figcaption>{html.escape(caption)}"
                          "</figcaption></figure>")

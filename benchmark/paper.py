@@ -10,7 +10,7 @@ those categories, and the table says so.
 
 from __future__ import annotations
 
-from benchmark.leaderboard import groups
+from benchmark.leaderboard import STALE_LINE, STALE_MARK, groups, mark_stale
 
 # (setting, method, ablation, views) -> category -> (CD, IoU %); the paper's CD unit is unknown.
 PAPER: dict[tuple[str, str, str | None, int], dict[str, tuple[float, float]]] = {
@@ -58,12 +58,16 @@ def paper_value(setting: str, method: str, ablation: str | None, views: int,
     return sum(cds) / len(cds), sum(ious) / len(ious)
 
 
-def _ours(entries: list[dict], setting: str, method: str, ablation: str | None, views: int):
+def _entry(entries: list[dict], setting: str, method: str, ablation: str | None, views: int) -> dict | None:
     for e in entries:
         if (e["setting"], e["method"], e["ablation"], e["eval_views"]) == (setting, method, ablation, views) \
                 and e["train_views"] in (None, views):
-            return e["means"]["cd"], e["means"]["iou"]
+            return e
     return None
+
+
+def _means(entry: dict | None):
+    return None if entry is None else (entry["means"]["cd"], entry["means"]["iou"])
 
 
 def _ratio(a, b) -> float | None:
@@ -93,12 +97,15 @@ def _cell(value: float | None) -> str:
     return "-" if value is None else f"{value:.3f}"
 
 
-def compare_paper(board: dict) -> str:
-    """Markdown: the paper's ratios and ours, per (profile, dataset) group of the leaderboard."""
+def compare_paper(board: dict, current: dict | None = None) -> str:
+    """Markdown: the paper's ratios and ours, per (profile, dataset) group of the leaderboard;
+    ratios involving an entry of another config than ``current`` (see
+    :func:`benchmark.leaderboard.current_configs`) are marked."""
     out = ["Ratios CD(a)/CD(b) and IoU(a)/IoU(b); CD < 1 and IoU > 1 mean a is better. "
            "'agree' = same side of 1 as the paper (for CD and IoU). Absolute CD is not comparable.", ""]
     board_groups = groups(board) or {("-", "-"): []}
     for (profile, dataset), entries in board_groups.items():
+        entries, stale = mark_stale(entries, current), False
         categories = sorted({c for e in entries for c in e["categories"]})
         covered = [c for c in categories if c in PAPER_CATEGORIES]
         scope = "the paper's mean column" if set(covered) == set(PAPER_CATEGORIES) else \
@@ -110,11 +117,15 @@ def compare_paper(board: dict) -> str:
         out.append("|---|---|---|---|---|---|---|---|")
         for title, setting, (m1, a1, v1), (m2, a2, v2), views in comparisons():
             paper = _ratio(paper_value(setting, m1, a1, v1, covered), paper_value(setting, m2, a2, v2, covered))
-            ours = _ratio(_ours(entries, setting, m1, a1, v1), _ours(entries, setting, m2, a2, v2))
+            first, second = _entry(entries, setting, m1, a1, v1), _entry(entries, setting, m2, a2, v2)
+            ours = _ratio(_means(first), _means(second))
             agree = "-"
             if paper and ours:
                 same = [(p < 1) == (o < 1) for p, o in zip(paper, ours, strict=True)]
                 agree = "yes" if all(same) else "CD only" if same[0] else "IoU only" if same[1] else "no"
+                if any(e["stale"] for e in (first, second)):
+                    agree += f" {STALE_MARK}"
+                    stale = True
             out.append(f"| {title} | {setting} | {views} | {_cell(paper and paper[0])} | {_cell(ours and ours[0])} | "
                        f"{_cell(paper and paper[1])} | {_cell(ours and ours[1])} | {agree} |")
         floor = [e for e in entries if e["method"] == "mean-shape"]
@@ -129,7 +140,11 @@ def compare_paper(board: dict) -> str:
                 base = next((f for f in floor if f["setting"] == e["setting"]), None)
                 r = _ratio((e["means"]["cd"], e["means"]["iou"]), base and (base["means"]["cd"], base["means"]["iou"]))
                 label = e["method"] + (f" ({e['ablation']})" if e["ablation"] else "")
+                if e["stale"]:
+                    label, stale = f"{label} {STALE_MARK}", True
                 out.append(f"| {label} | {e['setting']} | {e['eval_views']} | {_cell(r and r[0])} | "
                            f"{_cell(r and r[1])} |")
+        if stale:
+            out.append("\n" + STALE_LINE)
         out.append("")
     return "\n".join(out)

@@ -144,10 +144,9 @@ def run_suite(base: RunConfig, log: Callable[[str], None] = print, tables=None, 
               ) -> list[tuple[SuiteEntry, str]]:
     """Run every unfinished entry (of ``tables`` / ``views`` / ``methods``, see
     :func:`select_entries`) in order; returns (entry, "done" | "skipped" | error text)."""
-    state = load_state(base)
     results = []
     for entry in select_entries(plan_suite(base), tables, views, methods):
-        if entry.key in state["done"]:
+        if entry.key in load_state(base)["done"]:
             results.append((entry, "skipped"))
             continue
         log(f"suite: {entry.describe()}")
@@ -156,6 +155,9 @@ def run_suite(base: RunConfig, log: Callable[[str], None] = print, tables=None, 
         except NotImplementedError as error:  # a method without that option (e.g. an ablation)
             results.append((entry, f"unavailable: {error}"))
             continue
+        # re-read before writing: another suite process (another --tables part) or an edit of the
+        # file since this one started is kept, not overwritten with this process's old copy
+        state = load_state(base)
         state["done"][entry.key] = entry.describe()
         path = _state_path(base)
         path.parent.mkdir(parents=True, exist_ok=True)

@@ -130,6 +130,44 @@ def test_markdown_tables_follow_the_paper(tmp_path):
     assert order == ["mean-shape", "occnet-c", "strobenet", "occnet-c", "strobenet"]
 
 
+def test_entries_of_another_config_than_the_methods_current_one_are_marked_until_re_run(tmp_path):
+    from benchmark.paper import compare_paper
+
+    path = tmp_path / "leaderboard.json"
+    update_leaderboard(path, make_report("occnet-c", 2, 40.0, 2.0), tmp_path / "c.json")
+    update_leaderboard(path, make_report("strobenet", 1, 55.0, 1.0), tmp_path / "s1.json")  # the old config
+    newer = dict(config_hash="1" * 16, date="2026-02-01T00:00:00Z")
+    update_leaderboard(path, make_report("strobenet", 2, 60.0, 0.9, **newer), tmp_path / "s2.json")
+    current = {("strobenet", "cpu"): "1" * 16, ("occnet-c", "cpu"): "0" * 16}
+    text = markdown(read_leaderboard(path), current)
+    assert "| 1 | strobenet † |" in text and "| 2 | strobenet |" in text and "| 2 | occnet-c |" in text
+    assert "† run with another config" in text
+    assert "† run with another config" in compare_paper(read_leaderboard(path), current)
+    assert "†" not in markdown(read_leaderboard(path))  # nothing known, nothing marked
+    update_leaderboard(path, make_report("strobenet", 1, 50.0, 1.1, **newer), tmp_path / "s1b.json")  # re-run
+    text = markdown(read_leaderboard(path), current)
+    assert "†" not in text and "| 1 | strobenet |" in text
+
+
+def test_a_rebuild_keeps_the_current_configs_run_even_when_an_older_config_ran_later(tmp_path, monkeypatch):
+    import benchmark.leaderboard as leaderboard
+
+    monkeypatch.setattr(leaderboard, "read_report", lambda path: json.loads(path.read_text()))  # (minimal reports)
+    runs = tmp_path / "runs"
+    runs.mkdir()
+    current = make_report("mean-shape", 1, 29.0, 1.4, train_views=None, config_hash="c" * 16, run_id="tuned",
+                          date="2026-01-01T00:00:00Z")
+    later_old = make_report("mean-shape", 1, 0.0, 100.0, train_views=None, config_hash="o" * 16, run_id="untuned",
+                            date="2026-01-02T00:00:00Z")
+    for name, report in (("a", current), ("b", later_old)):
+        (runs / f"{name}.json").write_text(json.dumps(report))
+    board = leaderboard.rebuild_leaderboard(tmp_path / "leaderboard.json", runs,
+                                            current={("mean-shape", "cpu"): "c" * 16})
+    assert [e["run_id"] for e in board["entries"]] == ["tuned"]
+    board = leaderboard.rebuild_leaderboard(tmp_path / "leaderboard.json", runs)
+    assert [e["run_id"] for e in board["entries"]] == ["untuned"]  # by date alone, the later run
+
+
 def test_the_html_page_has_tables_plots_and_a_gallery(tmp_path):
     board = _board(tmp_path)
     (tmp_path / "gallery").mkdir()

@@ -45,6 +45,24 @@ def test_killed_suite_resumes_at_the_first_unfinished_run(tmp_path, monkeypatch)
     assert all(status == "done" for _, status in results[2:])
 
 
+def test_two_suite_processes_keep_each_others_finished_runs(tmp_path, monkeypatch):
+    from benchmark.suite import load_state
+
+    base = RunConfig(method="strobenet", profile="smoke", reports_dir=tmp_path)
+    other = []
+
+    def fake_run(config, log=print):
+        if not other:  # while this process runs its first entry, another one finishes table3
+            monkeypatch.setattr(suite_module, "run_benchmark", lambda config, log=print: None)
+            other.extend(run_suite(base, log=lambda s: None, tables=("table3",)))
+            monkeypatch.setattr(suite_module, "run_benchmark", fake_run)
+
+    monkeypatch.setattr(suite_module, "run_benchmark", fake_run)
+    results = run_suite(base, log=lambda s: None, tables=("table1",))
+    done = load_state(base)["done"]
+    assert {e.key for e, _ in other} <= set(done) and {e.key for e, _ in results} <= set(done)
+
+
 def test_resuming_with_other_operational_options_skips_finished_runs(tmp_path, monkeypatch):
     calls = []
     monkeypatch.setattr(suite_module, "run_benchmark", lambda config, log=print: calls.append(config))
