@@ -216,7 +216,8 @@ def fit_or_load(method: Method, train_data: TrainData, method_config, fit_info: 
         method.fit(train_data, method_config, fit_dir)
     seconds = clock.spent()
     atomic_write_json(record_path, {"fit": fit_info, "complete": True, "train_wall_s": seconds, "date": now_iso(),
-                                    "code_version": code_version()})
+                                    "code_version": code_version(),
+                                    "train_processes": getattr(train_data, "processes", 1)})
     return seconds, False
 
 

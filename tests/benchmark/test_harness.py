@@ -191,6 +191,7 @@ def test_a_fit_trained_in_two_ddp_processes_is_the_same_fit_as_one_process_would
     assert report["status"] == "complete" and report["train_reused"] is False
     (log,) = (tmp_path / "runs" / "strobenet" / "laptop").glob("*/train.log")
     assert "torch.distributed.run --standalone --nproc-per-node 2 -m strobenet.train" in log.read_text()
+    assert json.loads((log.parent / "fit.json").read_text())["train_processes"] == 2
     again = run_benchmark(config(tmp_path, rendered_data, **run), log=lambda s: None)  # 1 process: reused
     assert again.reports[0][2]["train_reused"] is True
     assert again.reports[0][2]["method"]["config_hash"] == report["method"]["config_hash"]
