@@ -17,7 +17,7 @@ gives them: a list of ``{"rgb": (3, H, W) float32 in [0, 1]}``):
 With ``TrainData.processes`` above 1 an adapter trains through the package's own training
 command under ``torchrun`` (``python -m torch.distributed.run --standalone --nproc-per-node N
 -m strobenet.train ...``: PyTorch DDP, the profiles' batch is global, so it is the same fit),
-its output in ``<fit>/model/train.log``; the in-process entry points are used otherwise.
+its output in ``<fit>/train.log``; the in-process entry points are used otherwise.
 
 Until a package provides its entry points, using its method raises
 :class:`MethodUnavailableError` naming what is missing. These adapters are exercised here

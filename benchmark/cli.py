@@ -265,7 +265,7 @@ def leaderboard_command(reports, rebuild, write_page):
     def body():
         path = reports / LEADERBOARD_NAME
         if rebuild:
-            board = rebuild_leaderboard(path, reports / "runs", current=current_configs)
+            board = rebuild_leaderboard(path, reports / "runs")
         elif not path.exists():
             raise ValueError(f"{path}: no leaderboard yet; run `benchmark run` first (or --rebuild from reports)")
         else:

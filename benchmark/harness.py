@@ -77,7 +77,6 @@ class FitClock:
             self._write()
 
     def __enter__(self) -> FitClock:
-        self._start = time.perf_counter()
         self._thread.start()
         return self
 
@@ -217,7 +216,7 @@ def fit_or_load(method: Method, train_data: TrainData, method_config, fit_info: 
     seconds = clock.spent()
     atomic_write_json(record_path, {"fit": fit_info, "complete": True, "train_wall_s": seconds, "date": now_iso(),
                                     "code_version": code_version(),
-                                    "train_processes": getattr(train_data, "processes", 1)})
+                                    "train_processes": train_data.processes})
     return seconds, False
 
 

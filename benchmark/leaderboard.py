@@ -19,7 +19,7 @@ import contextlib
 import fcntl
 import html
 import os
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from pathlib import Path
 
 from benchmark.report import (
@@ -138,12 +138,11 @@ def update_leaderboard(path: Path, report: dict, report_path: Path) -> str:
     return outcome
 
 
-def rebuild_leaderboard(path: Path, reports_dir: Path, current: Callable[[list[dict]], dict] | dict | None = None
-                        ) -> dict:
+def rebuild_leaderboard(path: Path, reports_dir: Path, current: dict | None = None) -> dict:
     """Rebuild the leaderboard at ``path`` from every report ``reports_dir/*.json`` (each validated).
-    ``current``: the methods' configs as they are now (see :func:`current_configs`; or a function of
-    the entries giving them): a key that has a run of its method's current config keeps the best of
-    those, whatever the dates; otherwise the newest config's best, as when the runs landed."""
+    ``current``: the methods' configs as they are now (default :func:`current_configs` of the
+    reports): a key that has a run of its method's current config keeps the best of those,
+    whatever the dates; otherwise the newest config's best, as when the runs landed."""
     path = Path(path)
     board = empty_board()
     entries = []
@@ -151,7 +150,7 @@ def rebuild_leaderboard(path: Path, reports_dir: Path, current: Callable[[list[d
         report = read_report(report_path)
         if report["status"] == "complete":
             entries.append(entry_from_report(report, report_path, path.parent))
-    wanted = current(entries) if callable(current) else (current or {})
+    wanted = current_configs(entries) if current is None else current
     is_current = [wanted.get((e["method"], e["profile"])) == e["config_hash"] for e in entries]
     for entry, now in sorted(zip(entries, is_current, strict=True), key=lambda pair: pair[1]):
         merge_entry(board, entry, current=now)

@@ -107,10 +107,7 @@ def measure_profile(name: str, steps: int = 5, checkpoint: str | None = None, ca
             trained = torch.nn.parallel.DistributedDataParallel(
                 model, device_ids=[dev.index] if dev.type == "cuda" else None)
         optimizer = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=1e-5)
-        if batch_size % dist_info.world_size:
-            raise ValueError(f"profile {name}: batch_size {batch_size} (the global batch) cannot be split over "
-                             f"{dist_info.world_size} processes")
-        share = batch_size // dist_info.world_size  # the profile's batch is global (strobenet/training.py)
+        share = dist_info.share(batch_size)  # the profile's batch is global (strobenet/training.py)
         batch = move_to(synthetic_batch(config, share, profile.views, points, generator), dev)
         times = []
         for i in range(steps + 1):

@@ -103,6 +103,13 @@ class DistInfo:
     def is_main(self) -> bool:
         return self.rank == 0
 
+    def share(self, batch_size: int) -> int:
+        """Items of a global batch of ``batch_size`` that each process trains on."""
+        if batch_size % self.world_size:
+            raise ValueError(f"batch_size {batch_size} (the global batch) cannot be split evenly over "
+                             f"{self.world_size} processes; set it to a multiple of {self.world_size}")
+        return batch_size // self.world_size
+
 
 def _leave_process_group() -> None:
     import torch.distributed as dist
@@ -152,9 +159,7 @@ class StepBatchSampler(torch.utils.data.Sampler):
                  dist_info: DistInfo = DistInfo()):
         if length < 1:
             raise ValueError("the training set is empty")
-        if batch_size % dist_info.world_size:
-            raise ValueError(f"batch_size {batch_size} (the global batch) cannot be split evenly over "
-                             f"{dist_info.world_size} processes; set it to a multiple of {dist_info.world_size}")
+        dist_info.share(batch_size)  # refuses a batch that cannot be split
         self.length, self.batch_size, self.steps, self.start, self.seed = length, batch_size, steps, start, seed
         self.dist = dist_info
 
@@ -162,7 +167,7 @@ class StepBatchSampler(torch.utils.data.Sampler):
         return max(self.steps - self.start, 0)
 
     def __iter__(self) -> Iterator[list[int]]:
-        size, share = self.batch_size, self.batch_size // self.dist.world_size
+        size, share = self.batch_size, self.dist.share(self.batch_size)
         for step in range(self.start, self.steps):
             rng = np.random.default_rng([self.seed, step])
             indices = rng.permutation(self.length)[:size] if size <= self.length else rng.integers(0, self.length, size)

@@ -216,7 +216,7 @@ def test_a_fit_killed_and_resumed_reports_the_wall_time_of_every_attempt(tmp_pat
             if self.attempts == 1:
                 raise Interrupted  # stands in for a kill after the clock's last beat
 
-    method, train = Sleeper(), types.SimpleNamespace(category="laptop")
+    method, train = Sleeper(), types.SimpleNamespace(category="laptop", processes=1)
     fit_info = {"method": "sleeper", "seed": 0}
     with pytest.raises(Interrupted):
         fit_or_load(method, train, None, fit_info, tmp_path, log=lambda s: None)

@@ -164,7 +164,7 @@ def test_a_rebuild_keeps_the_current_configs_run_even_when_an_older_config_ran_l
     board = leaderboard.rebuild_leaderboard(tmp_path / "leaderboard.json", runs,
                                             current={("mean-shape", "cpu"): "c" * 16})
     assert [e["run_id"] for e in board["entries"]] == ["tuned"]
-    board = leaderboard.rebuild_leaderboard(tmp_path / "leaderboard.json", runs)
+    board = leaderboard.rebuild_leaderboard(tmp_path / "leaderboard.json", runs, current={})
     assert [e["run_id"] for e in board["entries"]] == ["untuned"]  # by date alone, the later run
 
 
