@@ -53,18 +53,21 @@ MODEL_FOLDER = "model"
 TORCHRUN_LOG = "train.log"
 
 
-def train_under_torchrun(module: str, args: list[str], processes: int, log_path: Path) -> None:
+def train_under_torchrun(module: str, args: list[str], processes: int, log_path: Path,
+                         pass_fds: tuple[int, ...] = ()) -> None:
     """Run ``python -m module *args`` in ``processes`` DDP processes on this machine through
     torchrun (its ``--standalone`` rendezvous picks a free port), output appended to ``log_path``.
-    A failure raises with the log's last lines; killed, the caller's resume goes on from the
-    package's checkpoints."""
+    ``pass_fds``: descriptors torchrun inherits (the fit folder's lock, so a trainer outliving a
+    killed caller still holds it). A failure raises with the log's last lines; killed, the
+    caller's resume goes on from the package's checkpoints."""
     command = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc-per-node", str(processes),
                "-m", module, *args]
     log_path.parent.mkdir(parents=True, exist_ok=True)
     with open(log_path, "a") as log:
         log.write("$ " + " ".join(command) + "\n")
         log.flush()
-        code = subprocess.run(command, stdout=log, stderr=subprocess.STDOUT, check=False).returncode
+        code = subprocess.run(command, stdout=log, stderr=subprocess.STDOUT, pass_fds=pass_fds,
+                              check=False).returncode
     if code:
         tail = log_path.read_text(errors="replace").strip().splitlines()[-5:]
         raise RuntimeError(f"{module} under torchrun ({processes} processes) exited with {code}; "
@@ -148,7 +151,8 @@ class StrobeNetAdapter(PackageAdapter):
                     "--seed", str(train_data.seed), "--no-progress"]
             args += ["--ablation", train_data.ablation] if train_data.ablation else []
             args += ["--resume"] if self._resume(out) else []
-            train_under_torchrun("strobenet.train", args, train_data.processes, Path(out_dir) / TORCHRUN_LOG)
+            train_under_torchrun("strobenet.train", args, train_data.processes, Path(out_dir) / TORCHRUN_LOG,
+                                 train_data.inherited_fds)
             self.load(train_data, config, out_dir)
             return
         summary = train(train_data.dataset.root, train_data.category, train_data.views, config.profile, out,
@@ -202,7 +206,8 @@ class OccNetAdapter(PackageAdapter):
                     "--views", str(train_data.views), "--profile", config.profile, "--out", str(out),
                     "--seed", str(train_data.seed), "--no-progress"]
             args += ["--resume"] if self._resume(out) else []
-            train_under_torchrun("baselines.train", args, train_data.processes, Path(out_dir) / TORCHRUN_LOG)
+            train_under_torchrun("baselines.train", args, train_data.processes, Path(out_dir) / TORCHRUN_LOG,
+                                 train_data.inherited_fds)
         else:
             train(run, out, resume=self._resume(out), progress=False)
         self.load(train_data, config, out_dir)

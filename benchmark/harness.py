@@ -18,10 +18,13 @@ A fit's wall time is summed over the attempts it took (:class:`FitClock`).
 
 from __future__ import annotations
 
+import fcntl
+import os
 import threading
 import time
-from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 from benchmark.evaluate import SampleResult, evaluate_category, summarize
@@ -47,6 +50,37 @@ from datagen.verify import sha256_of
 FIT_RECORD = "fit.json"
 #: Wall seconds a fit has spent so far, over every attempt (see FitClock).
 FIT_CLOCK = "fit_clock.json"
+FIT_LOCK = "fit.lock"
+
+
+class FitBusyError(OSError):
+    """Another process is fitting into the same folder (the CLI prints it as one line)."""
+
+
+@contextmanager
+def fit_lock(fit_dir: Path) -> Iterator[int]:
+    """Hold an exclusive ``flock`` on ``fit_dir/fit.lock`` while fitting; yields its descriptor.
+
+    Two fits into one folder (the same command run twice, or a resumed run while the trainer of
+    a killed one still works) would overwrite each other's checkpoints, so the second is refused.
+    A trainer subprocess that inherits the descriptor keeps the lock until it exits: the kernel
+    releases a flock only when every copy of the descriptor is closed."""
+    path = Path(fit_dir) / FIT_LOCK
+    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        holder = os.pread(fd, 64, 0).decode(errors="replace").strip() or "?"
+        os.close(fd)
+        raise FitBusyError(f"{fit_dir}: another fit is running into this folder (started by pid {holder}, or a "
+                           f"trainer it left running); wait for it to end or stop it, then run the same command "
+                           f"again") from None
+    try:
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        yield fd
+    finally:
+        os.close(fd)
 
 
 class FitClock:
@@ -189,35 +223,50 @@ def fit_or_load(method: Method, train_data: TrainData, method_config, fit_info: 
     """Fit ``method`` (or reload its finished fit); returns (fit wall seconds, reused)."""
     key = config_hash(fit_info)
     fit_dir = Path(runs_dir) / method.name / train_data.category / key
-    record_path = fit_dir / FIT_RECORD
-    if record_path.exists():
-        try:
-            record = read_json(record_path, "fit record")
-        except ReportError as error:
-            raise ReportError(f"{error}; delete {fit_dir} to fit again") from error
-        if not isinstance(record, dict) or record.get("fit") != fit_info:
-            saved = record.get("fit") if isinstance(record, dict) else record
-            raise ValueError(f"{record_path}: a fit of another config is stored here ({saved}), expected "
-                             f"{fit_info}; delete {fit_dir} to fit again")
-        if record.get("complete") is True:
-            try:
-                method.load(train_data, method_config, fit_dir)
-            except NotImplementedError:
-                log(f"{method.name}: cannot reload its fit in {fit_dir}; fitting again")
-            else:
-                log(f"{method.name} {train_data.category}: reusing the fit in {fit_dir}")
-                return float(record.get("train_wall_s", 0.0)), True
-    log(f"{method.name} {train_data.category}: fitting into {fit_dir}")
+    reloaded = _reload_fit(method, train_data, method_config, fit_info, fit_dir, log)
+    if reloaded is not None:
+        return reloaded, True
     fit_dir.mkdir(parents=True, exist_ok=True)
-    with FitClock(fit_dir / FIT_CLOCK) as clock:
-        if clock.before:
-            log(f"{method.name} {train_data.category}: resuming a fit that has run {clock.before:.0f} s")
-        method.fit(train_data, method_config, fit_dir)
-    seconds = clock.spent()
-    atomic_write_json(record_path, {"fit": fit_info, "complete": True, "train_wall_s": seconds, "date": now_iso(),
-                                    "code_version": code_version(),
-                                    "train_processes": train_data.processes})
+    with fit_lock(fit_dir) as lock_fd:
+        reloaded = _reload_fit(method, train_data, method_config, fit_info, fit_dir, log)  # finished meanwhile?
+        if reloaded is not None:
+            return reloaded, True
+        log(f"{method.name} {train_data.category}: fitting into {fit_dir}")
+        with FitClock(fit_dir / FIT_CLOCK) as clock:
+            if clock.before:
+                log(f"{method.name} {train_data.category}: resuming a fit that has run {clock.before:.0f} s")
+            method.fit(replace(train_data, lock_fd=lock_fd), method_config, fit_dir)
+        seconds = clock.spent()
+        atomic_write_json(fit_dir / FIT_RECORD, {"fit": fit_info, "complete": True, "train_wall_s": seconds,
+                                                 "date": now_iso(), "code_version": code_version(),
+                                                 "train_processes": train_data.processes})
     return seconds, False
+
+
+def _reload_fit(method: Method, train_data: TrainData, method_config, fit_info: dict, fit_dir: Path,
+                log: Callable[[str], None]) -> float | None:
+    """Load the finished fit in ``fit_dir`` and return its fit seconds; None when there is none
+    (or the method cannot reload one). A record of another config is refused."""
+    record_path = fit_dir / FIT_RECORD
+    if not record_path.exists():
+        return None
+    try:
+        record = read_json(record_path, "fit record")
+    except ReportError as error:
+        raise ReportError(f"{error}; delete {fit_dir} to fit again") from error
+    if not isinstance(record, dict) or record.get("fit") != fit_info:
+        saved = record.get("fit") if isinstance(record, dict) else record
+        raise ValueError(f"{record_path}: a fit of another config is stored here ({saved}), expected "
+                         f"{fit_info}; delete {fit_dir} to fit again")
+    if record.get("complete") is not True:
+        return None
+    try:
+        method.load(train_data, method_config, fit_dir)
+    except NotImplementedError:
+        log(f"{method.name}: cannot reload its fit in {fit_dir}; fitting again")
+        return None
+    log(f"{method.name} {train_data.category}: reusing the fit in {fit_dir}")
+    return float(record.get("train_wall_s", 0.0))
 
 
 # ------------------------------------------------------------------ run

@@ -81,6 +81,9 @@ class TrainData:
     ablation: None or the name of a paper ablation the method supports.
     processes: training processes on this machine; above 1 a method that can trains under
     ``torchrun`` (PyTorch DDP) — how it trains, not what: the fit's config is the same.
+    lock_fd: the open descriptor of the fit folder's lock while :meth:`Method.fit` runs (None
+    otherwise). A method that trains in a subprocess passes it on (``pass_fds``) so the folder
+    stays locked for as long as that trainer lives, even if this process is killed first.
     """
 
     dataset: Dataset
@@ -92,6 +95,12 @@ class TrainData:
     split: str = "train"
     ablation: str | None = None
     processes: int = 1
+    lock_fd: int | None = None
+
+    @property
+    def inherited_fds(self) -> tuple[int, ...]:
+        """The descriptors a trainer subprocess must inherit (see ``lock_fd``)."""
+        return () if self.lock_fd is None else (self.lock_fd,)
 
 
 class MethodUnavailableError(NotImplementedError):

@@ -200,9 +200,9 @@ def test_a_fit_trained_in_two_ddp_processes_is_the_same_fit_as_one_process_would
 def test_a_fit_killed_and_resumed_reports_the_wall_time_of_every_attempt(tmp_path):
     import json
     import time
-    import types
 
     from benchmark.harness import FIT_CLOCK, FitClock, fit_or_load
+    from benchmark.methods import TrainData
 
     class Interrupted(Exception):
         pass
@@ -216,7 +216,7 @@ def test_a_fit_killed_and_resumed_reports_the_wall_time_of_every_attempt(tmp_pat
             if self.attempts == 1:
                 raise Interrupted  # stands in for a kill after the clock's last beat
 
-    method, train = Sleeper(), types.SimpleNamespace(category="laptop", processes=1)
+    method, train = Sleeper(), TrainData(None, "laptop", "canonical", None, 0, "cpu")
     fit_info = {"method": "sleeper", "seed": 0}
     with pytest.raises(Interrupted):
         fit_or_load(method, train, None, fit_info, tmp_path, log=lambda s: None)
@@ -235,3 +235,41 @@ def test_a_fit_killed_and_resumed_reports_the_wall_time_of_every_attempt(tmp_pat
         assert json.loads((tmp_path / "beat.json").read_text())["spent_s"] > 0  # written while it runs
     (tmp_path / "beat.json").write_text("{not json")
     assert FitClock(tmp_path / "beat.json").before == 0.0  # a damaged clock loses only the earlier time
+
+
+def test_a_second_fit_into_the_same_folder_is_refused_while_the_first_or_its_trainer_runs(tmp_path):
+    import subprocess
+    import sys
+
+    from benchmark.harness import FitBusyError, fit_lock, fit_or_load
+    from benchmark.methods import TrainData
+
+    class Spawner:
+        """Fits by starting a trainer subprocess that inherits the lock, like the torchrun adapters."""
+        name = "spawner"
+
+        def fit(self, train_data, config, out_dir):
+            assert train_data.lock_fd is not None
+            self.trainer = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"],
+                                            pass_fds=train_data.inherited_fds)
+
+    method, train = Spawner(), TrainData(None, "laptop", "canonical", None, 0, "cpu")
+    fit_info = {"method": "spawner", "seed": 0}
+    fit_or_load(method, train, None, fit_info, tmp_path, log=lambda s: None)  # returns; its trainer lives on
+    (fit_dir,) = tmp_path.glob("spawner/laptop/*")
+    (fit_dir / "fit.json").unlink()  # as if this process had been killed before the fit finished
+    try:
+        with pytest.raises(FitBusyError, match="another fit is running into this folder"):
+            fit_or_load(Spawner(), train, None, fit_info, tmp_path, log=lambda s: None)
+    finally:
+        method.trainer.kill()
+        method.trainer.wait()
+    with fit_lock(fit_dir):  # the trainer gone, the folder is free again
+        with pytest.raises(FitBusyError):
+            with fit_lock(fit_dir):
+                pass
+    again = Spawner()
+    fit_or_load(again, train, None, fit_info, tmp_path, log=lambda s: None)
+    again.trainer.kill()
+    again.trainer.wait()
+    assert (fit_dir / "fit.json").exists()
