@@ -334,6 +334,28 @@ def markdown(board: dict, current: dict | None = None) -> str:
 
 
 # ------------------------------------------------------------------ HTML
+def view_series(entries: list[dict]) -> list[dict]:
+    """The lines of a views plot: one per fit (method, ablation, training views), entries of an
+    older config (``stale``, see :func:`mark_stale`) on a line of their own; each a dict of label,
+    kind ("line", or "level" for a method that takes no views, such as the mean shape), stale,
+    and per metric ("cd", "iou") the (view counts, means) of the entries that have a value."""
+    groups: dict[tuple[str, bool], list[dict]] = {}
+    for e in entries:
+        name = e["method"] + (f" ({e['ablation']})" if e["ablation"] else "") + \
+            (", no views" if e["train_views"] is None else f", trained on {e['train_views']}")
+        groups.setdefault((name, bool(e.get("stale"))), []).append(e)
+    series = []
+    for (name, stale), points in sorted(groups.items()):
+        points = sorted(points, key=lambda e: e["eval_views"])
+        line = {"label": name + (f" {STALE_MARK} older config" if stale else ""), "stale": stale,
+                "kind": "level" if points[0]["train_views"] is None else "line"}
+        for metric in ("cd", "iou"):
+            kept = [e for e in points if e["means"][metric] is not None]
+            line[metric] = ([e["eval_views"] for e in kept], [e["means"][metric] for e in kept])
+        series.append(line)
+    return series
+
+
 def _plots(entries: list[dict], folder: Path, stem: str) -> list[tuple[str, str]]:
     """PNG plots of one (profile, dataset) group; returns (file name, caption) pairs."""
     import matplotlib
@@ -347,18 +369,16 @@ def _plots(entries: list[dict], folder: Path, stem: str) -> list[tuple[str, str]
         mine = [e for e in entries if e["setting"] == setting]
         if not mine:
             continue
-        lines: dict[str, list[dict]] = {}
-        for e in mine:
-            name = e["method"] + (f" ({e['ablation']})" if e["ablation"] else "") + \
-                ("" if e["train_views"] is None else f", trained on {e['train_views']}")
-            lines.setdefault(name, []).append(e)
         figure, axes = plt.subplots(1, 2, figsize=(10, 4))
-        for name, points in sorted(lines.items()):
-            points.sort(key=lambda e: e["eval_views"])
+        for series in view_series(mine):
             for ax, metric in zip(axes, ("cd", "iou"), strict=True):
-                xs = [e["eval_views"] for e in points if e["means"][metric] is not None]
-                ys = [e["means"][metric] for e in points if e["means"][metric] is not None]
-                ax.plot(xs, ys, marker="o", label=name)
+                xs, ys = series[metric]
+                if series["kind"] == "level":
+                    if ys:
+                        ax.axhline(ys[0], color="0.4", linestyle=":", label=series["label"])
+                else:
+                    ax.plot(xs, ys, marker="o", label=series["label"],
+                            **({"linestyle": "--", "alpha": 0.5} if series["stale"] else {}))
         for ax, title in zip(axes, ("mean CD (x1000) vs views, lower is better", "mean IoU (%) vs views"),
                              strict=True):
             ax.set_title(title, fontsize=10)

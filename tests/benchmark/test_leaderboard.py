@@ -192,3 +192,23 @@ def test_merge_entry_outcomes():
     assert merge_entry(board, entry) == "added"
     assert merge_entry(board, dict(entry)) == "kept"  # not better: the first stays
     assert merge_entry(board, dict(entry, date="2027-01-01T00:00:00Z")) == "replaced"  # a tie goes to the newer
+
+
+def test_views_plot_lines_keep_older_configs_apart_and_draw_the_mean_shape_as_a_level(tmp_path):
+    from benchmark.leaderboard import entry_from_report, mark_stale, view_series
+
+    def entry(**kw):
+        return entry_from_report(make_report(**kw), tmp_path / f"{kw.get('run_id', 'r')}.json", tmp_path)
+
+    entries = [entry(views=2, iou=40, run_id="new2", config_hash="1" * 16),
+               entry(views=1, iou=20, run_id="old1", train_views=2),  # scaling point of the old config
+               entry(views=3, iou=30, run_id="old3", train_views=2),
+               entry(method="mean-shape", views=1, iou=25, train_views=None, run_id="floor", config_hash="2" * 16)]
+    current = {("strobenet", "cpu"): "1" * 16, ("mean-shape", "cpu"): "2" * 16}
+    series = {s["label"]: s for s in view_series(mark_stale(entries, current))}
+    assert set(series) == {"strobenet, trained on 2", "strobenet, trained on 2 † older config",
+                           "mean-shape, no views"}
+    assert series["strobenet, trained on 2"]["iou"] == ([2], [40])
+    assert series["strobenet, trained on 2 † older config"]["iou"] == ([1, 3], [20, 30])
+    assert series["strobenet, trained on 2 † older config"]["stale"]
+    assert series["mean-shape, no views"]["kind"] == "level" and series["strobenet, trained on 2"]["kind"] == "line"
