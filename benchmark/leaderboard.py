@@ -383,6 +383,9 @@ def _plots(entries: list[dict], folder: Path, stem: str) -> list[tuple[str, str]
                              strict=True):
             ax.set_title(title, fontsize=10)
             ax.set_xlabel("input views")
+            counts = sorted({e["eval_views"] for e in mine})
+            ax.set_xticks(counts)
+            ax.set_xlim(counts[0] - 0.5, counts[-1] + 0.5)
             ax.grid(alpha=0.3)
         axes[1].legend(fontsize=7)
         figure.suptitle(f"{setting} articulation")
