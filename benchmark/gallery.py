@@ -1,4 +1,8 @@
-"""Reconstruction PNGs for the leaderboard page: prediction beside ground truth (matplotlib, no display)."""
+"""Reconstruction PNGs for the leaderboard page: the prediction beside the ground truth.
+
+Each picture has two rows (prediction, ground truth) of shaded renders from the same cameras
+(:func:`datagen.render.mesh_view.render_meshes`: pyrender with EGL, no display), under a caption.
+"""
 
 from __future__ import annotations
 
@@ -7,48 +11,44 @@ from pathlib import Path
 
 import numpy as np
 import trimesh
+from PIL import Image, ImageDraw, ImageFont
 
-from benchmark.metrics.chamfer import EmptyPredictionError, sample_surface
+from datagen.render.mesh_view import render_meshes
 
-#: Surface points drawn per shape (enough to read the shape, small enough to draw fast).
-GALLERY_POINTS = 4000
-#: Views of each shape: (elevation, azimuth) in degrees, NOCS frame (+y up).
-GALLERY_VIEWS = ((20.0, 30.0), (20.0, 120.0))
+#: Cameras of each row: (azimuth, elevation) in degrees around the NOCS cube (+y up).
+GALLERY_VIEWS = ((35.0, 25.0), (125.0, 25.0))
+#: Tile size (pixels) and camera distance from the cube's centre (NOCS units): objects fill
+#: about the central 0.7 of the cube, which this distance frames with a margin.
+TILE_SIZE, CAMERA_DISTANCE = (240, 180), 1.6
+PREDICTION_COLOR, TRUTH_COLOR = (66, 135, 245), (150, 150, 155)
+CAPTION_HEIGHT, ROW_LABEL_WIDTH = 34, 86
 
 
-def render_comparison(pred: trimesh.Trimesh | None, gt: trimesh.Trimesh, path: Path, title: str,
-                      rng: np.random.Generator) -> Path:
-    """Write a PNG: rows prediction / ground truth, columns :data:`GALLERY_VIEWS`; surface points
-    coloured by height. An empty prediction leaves its row blank with a note."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    shapes = []
-    for mesh in (pred, gt):
-        try:
-            shapes.append(sample_surface(mesh, GALLERY_POINTS, rng))
-        except EmptyPredictionError:
-            shapes.append(None)
-    figure = plt.figure(figsize=(3 * len(GALLERY_VIEWS), 6))
-    for row, (label, points) in enumerate(zip(("prediction", "ground truth"), shapes, strict=True)):
-        for col, (elevation, azimuth) in enumerate(GALLERY_VIEWS):
-            ax = figure.add_subplot(2, len(GALLERY_VIEWS), row * len(GALLERY_VIEWS) + col + 1, projection="3d")
-            if points is None:
-                ax.text2D(0.3, 0.5, "empty", transform=ax.transAxes)
-            else:
-                # NOCS y is up: plot (x, z, y) so matplotlib's vertical axis is y.
-                ax.scatter(points[:, 0], points[:, 2], points[:, 1], s=0.5, c=points[:, 1], cmap="viridis")
-            ax.set(xlim=(-0.05, 1.05), ylim=(-0.05, 1.05), zlim=(-0.05, 1.05), xticks=[], yticks=[], zticks=[])
-            ax.view_init(elevation, azimuth)
-            if col == 0:
-                ax.set_title(label, fontsize=9)
-    figure.suptitle(title, fontsize=9)
+def render_comparison(pred: trimesh.Trimesh | None, gt: trimesh.Trimesh, path: Path, title: str) -> Path:
+    """Write a PNG: rows prediction / ground truth, columns :data:`GALLERY_VIEWS`, ``title``
+    (up to two lines) above. An empty prediction's row says so."""
+    empty = pred is None or len(pred.faces) == 0
+    rows = [("prediction", None if empty else pred, PREDICTION_COLOR),
+            ("ground truth", gt, TRUTH_COLOR)]
+    width, height = TILE_SIZE
+    sheet = Image.new("RGB", (ROW_LABEL_WIDTH + width * len(GALLERY_VIEWS), CAPTION_HEIGHT + height * len(rows)),
+                      "white")
+    draw = ImageDraw.Draw(sheet)
+    font = ImageFont.load_default(size=11)
+    draw.multiline_text((4, 3), title, fill="black", font=font, spacing=3)
+    for r, (label, mesh, color) in enumerate(rows):
+        top = CAPTION_HEIGHT + r * height
+        draw.text((4, top + height // 2 - 6), label, fill="black", font=font)
+        for c, (azimuth, elevation) in enumerate(GALLERY_VIEWS):
+            left = ROW_LABEL_WIDTH + c * width
+            if mesh is None:
+                draw.text((left + width // 2 - 40, top + height // 2 - 6), "empty prediction", fill="gray", font=font)
+                continue
+            tile = render_meshes([mesh], [color], TILE_SIZE, azimuth, elevation, CAMERA_DISTANCE)
+            sheet.paste(Image.fromarray(np.ascontiguousarray(tile)), (left, top))
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.stem}.tmp-{os.getpid()}.png")
-    figure.savefig(tmp, dpi=80)
-    plt.close(figure)
+    sheet.save(tmp)
     os.replace(tmp, path)
     return path

@@ -44,7 +44,6 @@ from benchmark.report import (
     write_report,
 )
 from datagen.reader import MANIFEST_NAME, Dataset, DatasetError, open_dataset
-from datagen.seeding import rng_for
 from datagen.verify import sha256_of
 
 FIT_RECORD = "fit.json"
@@ -422,7 +421,6 @@ def _gallery_writer(config: RunConfig, run_id: str, category: str, dataset: Data
             mesh = mesh_from_occupancy(prediction.occupancy, dataset.volume(category, posed=setting == "input"), 64)
         title = (f"{run_id}\n{category}/{result.instance} pose {result.pose}: IoU {result.iou:.1f}%, "
                  f"CD {'-' if result.cd is None else f'{result.cd:.2f}'}")
-        render_comparison(mesh, gt, Path(config.reports_dir) / "gallery" / f"{run_id}-{category}.png", title,
-                          rng_for(config.seed, "gallery", category))
+        render_comparison(mesh, gt, Path(config.reports_dir) / "gallery" / f"{run_id}-{category}.png", title)
 
     return write

@@ -1,8 +1,8 @@
 """The PNG sheet of a reconstruction: inputs, predicted NOCS maps, the object at three articulations.
 
-Meshes are rendered with the project's pyrender backend (EGL, no display), coloured by part,
-from a fixed camera looking at the NOCS cube from the front-left; where pyrender cannot start
-(no EGL), matplotlib draws the triangles instead.
+Meshes are rendered by :func:`datagen.render.mesh_view.render_meshes` (pyrender with EGL, or
+matplotlib where that cannot start), coloured by part, from a fixed camera looking at the NOCS
+cube from the front-left.
 """
 
 from __future__ import annotations
@@ -13,71 +13,13 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
+from datagen.render.mesh_view import VIEW_SIZE, render_meshes
 from strobenet.mesh import PART_COLORS, split_parts
 
-#: Sheet render size (pixels) and camera: azimuth/elevation in degrees, distance in NOCS units.
-RENDER_SIZE = (320, 240)
-CAMERA_AZIMUTH, CAMERA_ELEVATION, CAMERA_DISTANCE = 35.0, 25.0, 2.3
-CUBE_CENTRE = np.array([0.5, 0.5, 0.5])
 
-
-def render_parts(part_meshes: Sequence[trimesh.Trimesh], size: tuple[int, int] = RENDER_SIZE) -> np.ndarray:
+def render_parts(part_meshes: Sequence[trimesh.Trimesh], size: tuple[int, int] = VIEW_SIZE) -> np.ndarray:
     """(H, W, 3) uint8 image of the part meshes (NOCS frame, +y up), one colour per part."""
-    try:
-        return _render_pyrender(part_meshes, size)
-    except Exception:  # no EGL / GL context here: fall back to a slower software drawing
-        return _render_matplotlib(part_meshes, size)
-
-
-def _camera(size):
-    from datagen.render.cameras import orbit_camera
-
-    return orbit_camera(size[0], size[1], np.radians(40.0), CUBE_CENTRE, CAMERA_DISTANCE,
-                        np.radians(CAMERA_AZIMUTH), np.radians(CAMERA_ELEVATION))
-
-
-def _render_pyrender(part_meshes, size) -> np.ndarray:
-    from datagen.render.base import Appearance, Light
-    from datagen.render.pyrender_backend import PyrenderRenderer
-
-    meshes = [m for m in part_meshes if len(m.faces)]
-    if not meshes:
-        return np.full((size[1], size[0], 3), 255, np.uint8)
-    ids = [i for i, m in enumerate(part_meshes) if len(m.faces)]
-    renderer = PyrenderRenderer(*size)
-    try:
-        renderer.load(meshes)
-        colors = tuple(tuple(PART_COLORS[i + 1].astype(float) / 255.0) for i in ids)
-        appearance = Appearance(part_colors=colors, metallic=(0.0,) * len(meshes), roughness=(0.8,) * len(meshes),
-                                lights=(Light(np.array([-0.4, -1.0, -0.6]), intensity=3.0),
-                                        Light(np.array([0.6, -0.3, 0.8]), intensity=1.5)),
-                                ambient=(0.35, 0.35, 0.35), background=(1.0, 1.0, 1.0))
-        view = renderer.render(np.tile(np.eye(4), (len(meshes), 1, 1)), _camera(size), appearance)
-    finally:
-        renderer.close()
-    return view.rgb
-
-
-def _render_matplotlib(part_meshes, size) -> np.ndarray:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
-
-    fig = plt.figure(figsize=(size[0] / 100, size[1] / 100), dpi=100)
-    ax = fig.add_subplot(projection="3d")
-    for pid, mesh in enumerate(part_meshes, start=1):
-        if len(mesh.faces):
-            tris = np.asarray(mesh.vertices)[np.asarray(mesh.faces)][:, :, [0, 2, 1]]  # y up -> z up
-            ax.add_collection3d(Poly3DCollection(tris, facecolor=PART_COLORS[pid] / 255.0, linewidth=0))
-    ax.set_xlim(0, 1), ax.set_ylim(0, 1), ax.set_zlim(0, 1)
-    ax.view_init(CAMERA_ELEVATION, CAMERA_AZIMUTH - 90)
-    ax.axis("off")
-    fig.canvas.draw()
-    image = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
-    plt.close(fig)
-    return image
+    return render_meshes(part_meshes, [PART_COLORS[i + 1] for i in range(len(part_meshes))], size)
 
 
 def write_sheet(path: str | Path, reconstruction, articulations: Sequence[tuple[str, Sequence[float]]]) -> Path:
