@@ -269,8 +269,8 @@ def test_with_several_processes_an_adapter_trains_through_the_package_command_un
     root = write_fake_dataset(tmp_path / "fake", train=1, test=1, poses=1, views=2)
     commands = []
 
-    def fake_run(command, stdout, stderr, check):
-        commands.append(command)
+    def fake_run(command, stdout, stderr, check, pass_fds=()):
+        commands.append((command, pass_fds))
         out = Path(command[command.index("--out") + 1])
         out.mkdir(parents=True, exist_ok=True)
         (out / ("model.pt" if package == "strobenet" else "checkpoint.pt")).write_text("weights")
@@ -278,9 +278,10 @@ def test_with_several_processes_an_adapter_trains_through_the_package_command_un
 
     monkeypatch.setattr(adapters.subprocess, "run", fake_run)
     adapter = get_method(method)()
-    train = TrainData(open_dataset(root), "laptop", "canonical", 2, 7, "smoke", processes=2)
+    train = TrainData(open_dataset(root), "laptop", "canonical", 2, 7, "smoke", processes=2, lock_fd=9)
     adapter.fit(train, adapter.make_config("smoke"), tmp_path / "fit")
-    (command,) = commands
+    ((command, inherited),) = commands
+    assert inherited == (9,)  # the trainer inherits the fit folder's lock
     assert command[1:7] == ["-m", "torch.distributed.run", "--standalone", "--nproc-per-node", "2", "-m"]
     assert command[7] == module and not record.trained  # the in-process entry point was not used
     assert command[command.index("--views") + 1] == "2" and command[command.index("--profile") + 1] == "smoke"
