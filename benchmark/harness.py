@@ -222,14 +222,16 @@ def fit_or_load(method: Method, train_data: TrainData, method_config, fit_info: 
     """Fit ``method`` (or reload its finished fit); returns (fit wall seconds, reused)."""
     key = config_hash(fit_info)
     fit_dir = Path(runs_dir) / method.name / train_data.category / key
+    recorded = (fit_dir / FIT_RECORD).exists()
     reloaded = _reload_fit(method, train_data, method_config, fit_info, fit_dir, log)
     if reloaded is not None:
         return reloaded, True
     fit_dir.mkdir(parents=True, exist_ok=True)
     with fit_lock(fit_dir) as lock_fd:
-        reloaded = _reload_fit(method, train_data, method_config, fit_info, fit_dir, log)  # finished meanwhile?
-        if reloaded is not None:
-            return reloaded, True
+        if not recorded:  # another process may have finished it while this one waited for the lock
+            reloaded = _reload_fit(method, train_data, method_config, fit_info, fit_dir, log)
+            if reloaded is not None:
+                return reloaded, True
         log(f"{method.name} {train_data.category}: fitting into {fit_dir}")
         with FitClock(fit_dir / FIT_CLOCK) as clock:
             if clock.before:
