@@ -155,13 +155,16 @@ def _options_option(ctx, param, values):
               help="Render processes when the dataset is rendered.")
 @click.option("--train-processes", type=click.IntRange(min=1), default=1, show_default=True,
               help="Train each fit in this many DDP processes (torchrun); the same fit, faster on 2+ cores.")
+@click.option("--re-evaluate", "reevaluate", is_flag=True,
+              help="Score every eval view count again, even one with a report of the same fit, data and code.")
 def run(method, category, setting, views, eval_views, profile, data, ablation, seed, options, reports, runs,
-        data_cache, verify, gallery, workers, train_processes):
+        data_cache, verify, gallery, workers, train_processes, reevaluate):
     """Fit METHOD per category, evaluate it on the test split, write run reports, update the leaderboard.
 
     One report per eval view count (REPORTS/runs/*.json, validated against
     benchmark/schemas/run_report.schema.json); the leaderboard keeps the best run per
-    (method, ablation, setting, views, profile, dataset, categories). Finished fits are reused.
+    (method, ablation, setting, views, profile, dataset, categories). Finished fits are reused,
+    and so are the reports of eval view counts already scored with the same fit, data and code.
 
     \b
     Examples:
@@ -177,7 +180,7 @@ def run(method, category, setting, views, eval_views, profile, data, ablation, s
     config = RunConfig(method=method, categories=categories, setting=setting, views=views, eval_views=eval_views,
                        profile=profile, data=data, data_cache=data_cache, runs_dir=runs, reports_dir=reports,
                        seed=seed, ablation=ablation, method_options=options, verify=verify, gallery=gallery,
-                       workers=workers, train_processes=train_processes)
+                       workers=workers, train_processes=train_processes, reevaluate=reevaluate)
     try:
         outcome = user_errors(run_benchmark)(config, log=lambda line: click.echo(line, err=True))
     except MethodUnavailableError as error:
@@ -188,7 +191,7 @@ def run(method, category, setting, views, eval_views, profile, data, ablation, s
             continue
         click.echo(f"{report['method']['name']} {report['setting']} {q} view(s), profile {profile}: "
                    f"train {report['wall_time_s']['train']:.1f} s{' (reused)' if report['train_reused'] else ''}, "
-                   f"eval {report['wall_time_s']['eval']:.1f} s")
+                   f"eval {report['wall_time_s']['eval']:.1f} s{' (report reused)' if q in outcome.reused else ''}")
         for name, stats in report["categories"].items():
             click.echo(f"  {name:<16} IoU {_pm(stats['iou'])} %  CD {_pm(stats['cd'])} (x1000)  "
                        f"CD-L1 {_pm(stats['cd_l1'])} (x10)  n={stats['iou']['n']} ({stats['iou']['failures']} failed)")

@@ -12,8 +12,11 @@
 3. per eval view count, every test sample scored (:mod:`benchmark.evaluate`), one run report
    written (``reports_dir/runs/<run id>.json``), and the leaderboard updated.
 
-Killed at any point, the same call resumes: finished fits are reused, evaluations redone.
-A fit's wall time is summed over the attempts it took (:class:`FitClock`).
+Killed at any point, the same call resumes: finished fits are reused, and so is every eval
+view count that already has a complete report of the same fit (its key and finish date), data,
+code version, setting, seed and categories (:func:`find_reusable_report`); ``reevaluate=True``
+(``--re-evaluate``) scores them again. A fit's wall time is summed over the attempts it took
+(:class:`FitClock`).
 """
 
 from __future__ import annotations
@@ -41,6 +44,7 @@ from benchmark.report import (
     hardware,
     now_iso,
     read_json,
+    read_report,
     write_report,
 )
 from datagen.reader import MANIFEST_NAME, Dataset, DatasetError, open_dataset
@@ -131,7 +135,8 @@ class RunConfig:
     seed: global seed (>= 0); ablation: a paper ablation the method supports, or None;
     method_options: overrides of the method's config fields; verify: full ``datagen verify``;
     gallery: write reconstruction PNGs; workers: datagen render processes;
-    train_processes: processes a fit trains in (torchrun, PyTorch DDP) where the method can.
+    train_processes: processes a fit trains in (torchrun, PyTorch DDP) where the method can;
+    reevaluate: score eval view counts again even where a report of the same fit, data and code exists.
     """
 
     method: str
@@ -151,16 +156,19 @@ class RunConfig:
     gallery: bool = False
     workers: int = 1
     train_processes: int = 1
+    reevaluate: bool = False
 
 
 @dataclass
 class RunOutcome:
     """reports: (eval views, report path, report) per evaluation; leaderboard: its path; outcomes:
-    what the leaderboard did with each complete report ("added", "replaced", "kept")."""
+    what the leaderboard did with each complete report ("added", "replaced", "kept"); reused: the eval
+    view counts whose earlier report was reused instead of scoring again."""
 
     reports: list[tuple[int, Path, dict]]
     leaderboard: Path
     outcomes: list[str]
+    reused: list[int] = field(default_factory=list)
 
 
 # ------------------------------------------------------------------ data
@@ -330,6 +338,7 @@ def run_benchmark(config: RunConfig, log: Callable[[str], None] = print) -> RunO
                          f"({profile.view_mode} views of {poses} pose(s) x {per_pose} view(s))")
 
     methods: dict[str, Method] = {}
+    fits: dict[str, dict] = {}
     train_seconds, reused = 0.0, True
     method_config = None
     for category in categories:
@@ -345,11 +354,12 @@ def run_benchmark(config: RunConfig, log: Callable[[str], None] = print) -> RunO
         train_seconds += seconds
         reused = reused and was_reused
         methods[category] = method
+        fits[category] = fit_reference(Path(config.runs_dir) / cls.name / category / config_hash(fit_info))
 
     common = {
         "schema_version": SCHEMA_VERSION,
         "method": {"name": cls.name, "config": asdict(method_config), "config_hash": config_hash(asdict(method_config)),
-                   "ablation": config.ablation,
+                   "ablation": config.ablation, "fits": fits,
                    "fitted": {category: method.fitted for category, method in methods.items()}},
         "profile": profile.to_dict(), "code_version": code_version(),
         "dataset": {"root": str(dataset.root), "manifest_sha256": manifest_sha,
@@ -359,7 +369,18 @@ def run_benchmark(config: RunConfig, log: Callable[[str], None] = print) -> RunO
     }
     board_path = Path(config.reports_dir) / LEADERBOARD_NAME
     outcome = RunOutcome([], board_path, [])
+    earlier = [] if config.reevaluate else list(complete_reports(Path(config.reports_dir) / "runs"))
     for q in eval_views:
+        found = find_reusable_report(earlier, {**common, "eval_views": q},
+                                     Path(config.reports_dir) if config.gallery else None)
+        if found is not None:
+            path, report = found
+            log(f"{cls.name} {q} view(s): reusing the report {path} (same fit, data and code; "
+                "--re-evaluate scores it again)")
+            outcome.reports.append((q, path, report))
+            outcome.reused.append(q)
+            outcome.outcomes.append(update_leaderboard(board_path, report, path))  # in case a kill came between
+            continue
         date = now_iso()
         run_id = _run_id(cls.name, config, views, q, date, manifest_sha)
         path = Path(config.reports_dir) / "runs" / f"{run_id}.json"
@@ -397,6 +418,54 @@ def run_benchmark(config: RunConfig, log: Callable[[str], None] = print) -> RunO
         outcome.reports.append((q, path, report))
         outcome.outcomes.append(update_leaderboard(board_path, report, path))
     return outcome
+
+
+def fit_reference(fit_dir: Path) -> dict:
+    """Which fit a report's numbers come from: its folder's key and the date its record was written
+    (a fit made again into the same folder, e.g. by a method that cannot reload, gets a new date)."""
+    record = read_json(Path(fit_dir) / FIT_RECORD, "fit record")
+    return {"key": Path(fit_dir).name, "date": str(record.get("date"))}
+
+
+#: The fields of a run report that must match for an evaluation to be reused (see find_reusable_report).
+REUSE_FIELDS = ("profile", "code_version", "setting", "train_views", "eval_views", "seed")
+
+
+def _evaluation_identity(report: dict) -> tuple:
+    method, dataset = report["method"], report["dataset"]
+    return (method["name"], method["config_hash"], method["ablation"], method.get("fits"),
+            dataset["manifest_sha256"], *(report[f] for f in REUSE_FIELDS), sorted(report["categories"]))
+
+
+def complete_reports(runs_dir: Path) -> Iterator[tuple[Path, dict]]:
+    """The complete, valid run reports in ``runs_dir``, newest first; unreadable ones are passed over
+    (they cannot be reused, and the run writes a new report instead)."""
+    for path in sorted(Path(runs_dir).glob("*.json"), reverse=True):
+        try:
+            report = read_report(path)
+        except ReportError:
+            continue
+        if report["status"] == "complete":
+            yield path, report
+
+
+def find_reusable_report(reports: list[tuple[Path, dict]], wanted: dict, gallery_dir: Path | None = None
+                         ) -> tuple[Path, dict] | None:
+    """The newest of ``reports`` that scored the same fit (``method.fits``) on the same data, code,
+    setting, seed, view counts and categories as ``wanted`` (a report without its results: the
+    categories are taken from its fits), with its gallery PNGs when ``gallery_dir`` is given; else None.
+    Never matches when the code version is unknown: then nothing proves the code is the same."""
+    if wanted["code_version"] == "unknown" or not wanted["method"].get("fits"):
+        return None
+    target = _evaluation_identity({**wanted, "categories": wanted["method"]["fits"]})
+    for path, report in reports:
+        if _evaluation_identity(report) != target:
+            continue
+        if gallery_dir and not all((Path(gallery_dir) / "gallery" / f"{report['run_id']}-{c}.png").exists()
+                                   for c in report["categories"]):
+            continue
+        return path, report
+    return None
 
 
 def _run_id(method: str, config: RunConfig, views: int | None, q: int, date: str, manifest_sha: str) -> str:

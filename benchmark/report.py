@@ -20,7 +20,7 @@ from datetime import datetime, timezone
 from functools import cache
 from pathlib import Path
 
-SCHEMA_VERSION = "1.1"  # 1.1: method.fitted
+SCHEMA_VERSION = "1.2"  # 1.1: method.fitted; 1.2: method.fits
 SCHEMA_DIR = Path(__file__).resolve().parent / "schemas"
 RUN_REPORT_SCHEMA = SCHEMA_DIR / "run_report.schema.json"
 UNITS = {"cd": "Chamfer-L2 x1000, NOCS units squared", "cd_l1": "Chamfer-L1 x10, NOCS units", "iou": "percent"}

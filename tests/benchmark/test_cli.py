@@ -41,7 +41,11 @@ def test_run_writes_a_report_and_the_leaderboard(tmp_path, fake_data):
     board = json.loads((tmp_path / "reports" / "leaderboard.json").read_text())
     assert sorted(e["eval_views"] for e in board["entries"]) == [1, 2]
     again = invoke(*run_args(tmp_path, fake_data, "--category", "laptop"))
-    assert again.exit_code == 0 and "(reused)" in again.output
+    assert again.exit_code == 0 and "(report reused)" in again.output, again.output
+    assert len(list((tmp_path / "reports" / "runs").glob("*.json"))) == 2
+    forced = invoke(*run_args(tmp_path, fake_data, "--category", "laptop", "--re-evaluate"))
+    assert forced.exit_code == 0 and "(reused), eval" in forced.output and "report reused" not in forced.output
+    assert len(list((tmp_path / "reports" / "runs").glob("*.json"))) == 3
 
     shown = invoke("report", reports[0])
     assert shown.exit_code == 0 and "valid (complete)" in shown.output

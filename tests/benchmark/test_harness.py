@@ -1,6 +1,7 @@
 """``run_benchmark`` end to end on tiny datasets: fit, reuse, evaluate, report, rank; and its refusals."""
 
 import json
+from dataclasses import replace
 
 import pytest
 
@@ -45,8 +46,8 @@ def test_mean_shape_end_to_end_on_a_real_render(tmp_path, rendered_data):
 def test_a_finished_fit_is_reused_and_scores_are_reproducible(tmp_path, fake_data):
     first = run_benchmark(config(tmp_path, fake_data, categories=("laptop",)), log=lambda s: None)
     lines = []
-    second = run_benchmark(config(tmp_path, fake_data, categories=("laptop",)), log=lines.append)
-    assert any("reusing the fit" in line for line in lines)
+    second = run_benchmark(config(tmp_path, fake_data, categories=("laptop",), reevaluate=True), log=lines.append)
+    assert any("reusing the fit" in line for line in lines) and second.reused == []
     a, b = first.reports[0][2], second.reports[0][2]
     assert b["train_reused"] and not a["train_reused"]
     assert a["samples"] == [dict(s, seconds=s2["seconds"]) for s, s2 in zip(b["samples"], a["samples"], strict=True)]
@@ -109,6 +110,61 @@ def test_a_package_method_runs_through_the_same_harness(tmp_path, fake_data, mon
     assert all(r["status"] == "complete" and r["train_views"] == 2 for _, _, r in outcome.reports)
     assert {len(views) for views in package.calls} == {1, 2}  # Q views per sample
     assert len(package.trained) == 1 and outcome.outcomes == ["added", "added"]
+
+
+def test_a_resumed_run_reuses_the_reports_of_view_counts_already_scored(tmp_path, fake_data, monkeypatch):
+    package = install_fake_package(monkeypatch, "strobenet")
+    run = config(tmp_path, fake_data, method="strobenet", views=2, eval_views=(1, 2, 3), categories=("laptop",),
+                 method_options={})
+    first = run_benchmark(run, log=lambda s: None)
+    paths = {q: path for q, path, _ in first.reports}
+    assert all(r["method"]["fits"]["laptop"]["key"] for _, _, r in first.reports)
+    paths[3].unlink()  # killed while scoring 3 views
+    paths[2].write_text("{torn")  # ... or while writing the 2-view report
+    package.calls.clear()
+    lines = []
+    again = run_benchmark(run, log=lines.append)
+    assert again.reused == [1] and again.reports[0][1] == paths[1]
+    assert {len(views) for views in package.calls} == {2, 3}  # only the missing counts were scored
+    assert sum("reusing the report" in line for line in lines) == 1
+    assert read_report(again.reports[1][1])["eval_views"] == 2 and again.reports[1][1] != paths[2]
+
+    package.calls.clear()
+    forced = run_benchmark(replace(run, reevaluate=True), log=lambda s: None)
+    assert forced.reused == [] and {len(views) for views in package.calls} == {1, 2, 3}
+    other_seed = run_benchmark(replace(run, seed=1, eval_views=(1,)), log=lambda s: None)
+    assert other_seed.reused == []  # another seed is another fit and another evaluation
+
+
+def test_a_report_of_an_earlier_fit_in_the_same_folder_is_not_reused(tmp_path, fake_data, monkeypatch):
+    install_fake_package(monkeypatch, "strobenet")
+    run = config(tmp_path, fake_data, method="strobenet", views=2, categories=("laptop",), method_options={})
+    first = run_benchmark(run, log=lambda s: None)
+    (record,) = (tmp_path / "runs").rglob(FIT_RECORD)
+    data = json.loads(record.read_text())
+    data["date"] = "2000-01-01T00:00:00Z"  # the same folder, fitted again: its record has a new date
+    record.write_text(json.dumps(data))
+    again = run_benchmark(run, log=lambda s: None)
+    assert again.reused == [] and again.reports[0][1] != first.reports[0][1]
+    assert again.reports[0][2]["method"]["fits"]["laptop"]["date"] == "2000-01-01T00:00:00Z"
+
+
+def test_a_report_is_reused_only_with_its_gallery_and_a_known_code_version(tmp_path, fake_data):
+    from benchmark.harness import find_reusable_report
+
+    ((_, path, report),) = run_benchmark(config(tmp_path, fake_data, categories=("laptop",)),
+                                         log=lambda s: None).reports
+    wanted = {k: v for k, v in report.items() if k not in ("categories", "means", "samples", "status")}
+    assert find_reusable_report([(path, report)], wanted) == (path, report)
+    assert find_reusable_report([(path, report)], {**wanted, "eval_views": 2}) is None
+    assert find_reusable_report([(path, report)], {**wanted, "code_version": "f" * 40}) is None
+    unknown = {**report, "code_version": "unknown"}
+    assert find_reusable_report([(path, unknown)], {**wanted, "code_version": "unknown"}) is None
+    gallery = tmp_path / "reports"
+    assert find_reusable_report([(path, report)], wanted, gallery) is None  # its PNG is missing
+    (gallery / "gallery").mkdir(parents=True)
+    (gallery / "gallery" / f"{report['run_id']}-laptop.png").write_bytes(b"png")
+    assert find_reusable_report([(path, report)], wanted, gallery) == (path, report)
 
 
 def test_view_counts_beyond_the_dataset_are_reported_not_crashed(tmp_path, fake_data, monkeypatch):
@@ -192,7 +248,7 @@ def test_a_fit_trained_in_two_ddp_processes_is_the_same_fit_as_one_process_would
     (log,) = (tmp_path / "runs" / "strobenet" / "laptop").glob("*/train.log")
     assert "torch.distributed.run --standalone --nproc-per-node 2 -m strobenet.train" in log.read_text()
     assert json.loads((log.parent / "fit.json").read_text())["train_processes"] == 2
-    again = run_benchmark(config(tmp_path, rendered_data, **run), log=lambda s: None)  # 1 process: reused
+    again = run_benchmark(config(tmp_path, rendered_data, reevaluate=True, **run), log=lambda s: None)  # 1 process
     assert again.reports[0][2]["train_reused"] is True
     assert again.reports[0][2]["method"]["config_hash"] == report["method"]["config_hash"]
 

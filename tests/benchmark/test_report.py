@@ -30,7 +30,7 @@ def test_a_report_records_its_provenance(report_file, fake_data):
     import hashlib
 
     report = read_report(report_file)
-    assert report["schema_version"] == "1.1"
+    assert report["schema_version"] == "1.2"
     assert report["dataset"]["manifest_sha256"] == hashlib.sha256((fake_data / "manifest.json").read_bytes()).hexdigest()
     assert report["dataset"]["format_version"] == "1.0"
     assert report["method"]["config_hash"] == config_hash(report["method"]["config"])
