@@ -22,17 +22,21 @@ import trimesh
 from baselines.mesh import extract_mesh
 from baselines.occnet import OccNet, OccNetConfig, ViewCountError
 
+#: The paper's (and OccNet's) surface level, an occupancy probability.
+ISO_LEVEL = 0.5
+
 
 class OccNetReconstructor:
     """A trained OccNet for inference (eval mode, no gradients).
 
     name: the method ("occnet-c" or "occnet-f"); num_views: V, the only number of views accepted;
     target: "canonical" or "posed"; volume: (low (3,), high (3,)) NOCS box meshes are extracted in;
-    resolution: grid points along the box's longest side; query_batch: points per decoder call.
+    resolution: grid points along the box's longest side; query_batch: points per decoder call;
+    level: the occupancy probability the mesh surface is taken at.
     """
 
     def __init__(self, model: OccNet, volume, resolution: int, query_batch: int = 65536,
-                 device: str | torch.device = "cpu", step: int | None = None):
+                 device: str | torch.device = "cpu", step: int | None = None, level: float = ISO_LEVEL):
         self.model = model.to(device).eval()
         self.device = torch.device(device)
         self.name = model.config.method
@@ -43,10 +47,13 @@ class OccNetReconstructor:
         self.resolution = int(resolution)
         self.query_batch = int(query_batch)
         self.step = step
+        if not 0.0 < level < 1.0:
+            raise ValueError(f"level must be a probability in (0, 1), got {level}")
+        self.level = float(level)
 
     def __repr__(self) -> str:
         return (f"OccNetReconstructor({self.name!r}, num_views={self.num_views}, target={self.target!r}, "
-                f"resolution={self.resolution}, step={self.step})")
+                f"resolution={self.resolution}, level={self.level}, step={self.step})")
 
     def _images(self, views: Sequence[dict]) -> torch.Tensor:
         if isinstance(views, dict) or not isinstance(views, Sequence):
@@ -78,9 +85,12 @@ class OccNetReconstructor:
         if points.ndim != 2 or points.shape[1] != 3:
             raise ValueError(f"expected points of shape (N, 3), got {points.shape}")
         code = self.code(views)
-        return self._logits(code, points)
+        return self.logits_for_code(code, points)
 
-    def _logits(self, code: torch.Tensor, points: np.ndarray) -> np.ndarray:
+    @torch.no_grad()
+    def logits_for_code(self, code: torch.Tensor, points: np.ndarray) -> np.ndarray:
+        """Occupancy logits (N,) float32 at ``points`` (N, 3) float32, NOCS frame, for a fused ``code``
+        of :meth:`code` (query one code at many point sets without encoding the views again)."""
         out = np.empty(len(points), dtype=np.float32)
         for start in range(0, len(points), self.query_batch):
             chunk = torch.from_numpy(np.ascontiguousarray(points[start:start + self.query_batch])).to(self.device)
@@ -89,20 +99,26 @@ class OccNetReconstructor:
 
     @torch.no_grad()
     def reconstruct(self, views: Sequence[dict]) -> trimesh.Trimesh:
-        """Mesh (NOCS frame) of the shape seen in ``views``: marching cubes at probability 0.5 over
-        ``volume`` on a grid of ``resolution`` points along its longest side. Empty when the network
-        predicts no occupied point."""
+        """Mesh (NOCS frame) of the shape seen in ``views``: marching cubes at probability ``level``
+        (0.5, or the one ``baselines.calibrate`` chose) over ``volume`` on a grid of ``resolution``
+        points along its longest side. Empty when the network predicts no occupied point."""
         code = self.code(views)
-        return extract_mesh(lambda p: self._logits(code, p), *self.volume, self.resolution, self.query_batch)
+        offset = float(np.log(self.level / (1.0 - self.level)))  # the level as a logit: 0 at 0.5
+        return extract_mesh(lambda p: self.logits_for_code(code, p) - offset, *self.volume, self.resolution,
+                            self.query_batch)
 
 
-def load_model(checkpoint: str | Path, device: str = "cpu", *, untrained: bool = False) -> OccNetReconstructor:
+def load_model(checkpoint: str | Path, device: str = "cpu", *, untrained: bool = False,
+               level: float | None = None) -> OccNetReconstructor:
     """An :class:`OccNetReconstructor` from a checkpoint of ``python -m baselines.train``.
 
     The checkpoint is read with ``weights_only=True``; its saved run config rebuilds the network,
-    the volume and the mesh resolution. ``untrained=True`` keeps the architecture but
-    re-initialises the weights from the run's seed: the reference an untrained model scores.
+    the volume and the mesh resolution. The mesh level is ``level``, else the one stored beside the
+    checkpoint by ``baselines.calibrate`` (``calibration.json``), else 0.5. ``untrained=True``
+    keeps the architecture but re-initialises the weights from the run's seed: the reference an
+    untrained model scores (at 0.5 unless ``level`` is given).
     """
+    from baselines.calibrate import read_level
     from strobenet.training import load_checkpoint
 
     state = load_checkpoint(checkpoint, map_location=device)
@@ -116,9 +132,11 @@ def load_model(checkpoint: str | Path, device: str = "cpu", *, untrained: bool =
     if not untrained:
         model.load_state_dict(state["model"])
     profile = config.get("profile", {})
+    if level is None:
+        level = (None if untrained else read_level(checkpoint)) or ISO_LEVEL
     return OccNetReconstructor(model, config["volume"], profile.get("mesh_resolution", 128),
                                profile.get("query_batch", 65536), device,
-                               step=0 if untrained else int(state.get("step", 0)))
+                               step=0 if untrained else int(state.get("step", 0)), level=level)
 
 
 __all__ = ["OccNetReconstructor", "ViewCountError", "load_model"]

@@ -14,6 +14,7 @@ profile and the reconstruction volume, so ``baselines.api.load_model`` needs not
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
@@ -36,6 +37,9 @@ class OccNetProfile:
     points along the longest side of the reconstruction volume. query_batch: points per
     decoder call when meshing. log_every / checkpoint_every: steps. num_workers: DataLoader
     processes. device: auto | cpu | cuda. seed: weights, batches, views and points.
+    calibrate_items: after training, choose the mesh surface level on this many training items
+    (``baselines.calibrate``, as StrobeNet's profiles do; 0 = the paper's 0.5);
+    calibrate_criterion: what chooses it, fscore (surface F-score) | iou.
     """
 
     image_size: tuple[int, int] = (240, 320)
@@ -52,8 +56,12 @@ class OccNetProfile:
     num_workers: int = 0
     device: str = "auto"
     seed: int = 0
+    calibrate_items: int = 0
+    calibrate_criterion: str = "fscore"
 
     def __post_init__(self) -> None:
+        from strobenet.calibrate import CRITERIA
+
         object.__setattr__(self, "image_size", tuple(int(v) for v in self.image_size))
         object.__setattr__(self, "betas", tuple(float(v) for v in self.betas))
         if self.mode not in ("stroboscope", "same_pose"):
@@ -63,6 +71,11 @@ class OccNetProfile:
                 raise ValueError(f"profile field {name} must be >= 1, got {getattr(self, name)}")
         if self.mesh_resolution < 2:
             raise ValueError(f"profile field mesh_resolution must be >= 2, got {self.mesh_resolution}")
+        if self.calibrate_items < 0:
+            raise ValueError(f"profile field calibrate_items must be >= 0, got {self.calibrate_items}")
+        if self.calibrate_criterion not in CRITERIA:
+            raise ValueError(f"Unknown calibrate_criterion {self.calibrate_criterion!r}. "
+                             f"Valid values are: {', '.join(CRITERIA)}")
 
     @classmethod
     def load(cls, name: str) -> OccNetProfile:
@@ -169,8 +182,34 @@ def train_occnet(run: OccNetRun, out: str | Path, *, resume: bool = False, progr
     config = TrainConfig(steps=profile.steps, batch_size=profile.batch_size, lr=profile.lr, betas=profile.betas,
                          log_every=profile.log_every, checkpoint_every=profile.checkpoint_every,
                          num_workers=profile.num_workers, seed=profile.seed, device=profile.device)
-    return train(model, ResampledItems(items, repeats), config, out, resume=resume, progress=progress,
-                 run_config=run_config(run, profile, model_config, items, volume))
+    result = train(model, ResampledItems(items, repeats), config, out, resume=resume, progress=progress,
+                   run_config=run_config(run, profile, model_config, items, volume))
+    if result.checkpoint is not None:  # under torchrun: rank 0 alone
+        if profile.calibrate_items:
+            calibrate_checkpoint(result.checkpoint, items.dataset, run.category, profile, progress)
+        else:  # a calibration of an earlier run in this folder must not move this one's surface
+            from baselines.calibrate import CALIBRATION_NAME
+
+            Path(result.checkpoint).with_name(CALIBRATION_NAME).unlink(missing_ok=True)
+    return result
+
+
+def calibrate_checkpoint(checkpoint: Path, dataset, category: str, profile: OccNetProfile,
+                         progress: bool = False) -> dict:
+    """Choose the mesh level of ``checkpoint`` on ``profile.calibrate_items`` training items and
+    store it beside it (``baselines.calibrate``); returns the result."""
+    import time
+
+    from baselines.api import load_model
+    from baselines.calibrate import calibrate_level, write_calibration
+
+    began = time.perf_counter()
+    model = load_model(checkpoint, level=0.5)
+    result = calibrate_level(model, dataset, category, profile.mode, profile.calibrate_items,
+                             criterion=profile.calibrate_criterion, seed=profile.seed, progress=progress)
+    result["seconds"] = round(time.perf_counter() - began, 1)
+    write_calibration(checkpoint, result)
+    return result
 
 
 @click.command("train", context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 100})
@@ -205,6 +244,13 @@ def main(method, data, category, num_views, profile, out, resume, pretrained, se
     if result.checkpoint is not None:  # under torchrun, rank 0 alone reports
         click.echo(f"{method}: {result.steps} steps in {result.seconds:.1f} s, last loss "
                    f"{result.last_losses.get('loss', float('nan')):.4f}; checkpoint {result.checkpoint}")
+        from baselines.calibrate import CALIBRATION_NAME
+
+        calibration = Path(result.checkpoint).parent / CALIBRATION_NAME
+        if calibration.exists():
+            chosen = json.loads(calibration.read_text())
+            click.echo(f"{method}: mesh level {chosen['best']} chosen on {chosen['items']} training items by "
+                       f"{chosen['criterion']} ({calibration})")
 
 
 if __name__ == "__main__":

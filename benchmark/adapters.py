@@ -11,8 +11,10 @@ gives them: a list of ``{"rgb": (3, H, W) float32 in [0, 1]}``):
   mesh (rigid skinning). Setting ``input`` scores the mesh re-posed to the FIRST view's
   estimated joint values (the paper's Table 2 protocol).
 - ``occnet-c`` / ``occnet-f``: ``baselines.train.train_occnet(OccNetRun(...), out)`` writes
-  ``out/checkpoint.pt``; ``baselines.api.load_model(path)`` gives a model with ``num_views``
-  (the only view count it accepts) and ``reconstruct(views)`` -> mesh (NOCS frame).
+  ``out/checkpoint.pt`` (and ``out/calibration.json``, the mesh level chosen on training items,
+  where the profile asks for it); ``baselines.api.load_model(path)`` gives a model with
+  ``num_views`` (the only view count it accepts), ``level`` and ``reconstruct(views)`` -> mesh
+  (NOCS frame).
 
 With ``TrainData.processes`` above 1 an adapter trains through the package's own training
 command under ``torchrun`` (``python -m torch.distributed.run --standalone --nproc-per-node N
@@ -215,6 +217,11 @@ class OccNetAdapter(PackageAdapter):
     def load(self, train_data: TrainData, config: AdapterConfig, out_dir: Path) -> None:
         self.model = self.entry("baselines.api", "load_model")(self._checkpoint(out_dir))
         self.setting = train_data.setting
+
+    @property
+    def fitted(self) -> dict:
+        level = getattr(self.model, "level", None)  # chosen on training items by baselines.calibrate
+        return {} if level is None else {"mesh_threshold": float(level)}
 
     def predict(self, views: list[View]) -> Prediction:
         if self.model is None:

@@ -232,8 +232,11 @@ def test_the_real_package_runs_end_to_end_on_its_smoke_profile(tmp_path, rendere
                                    categories=("laptop",), method_options={}), log=lambda s: None)
     ((_, _, report),) = outcome.reports
     assert report["status"] == "complete" and report["categories"]["laptop"]["iou"]["n"] == 2
-    if name == "strobenet":
-        assert 0 < report["method"]["fitted"]["laptop"]["mesh_threshold"] < 1
+    level = report["method"]["fitted"]["laptop"]["mesh_threshold"]  # chosen on training items: smoke calibrates
+    assert 0 < level < 1
+    if name != "strobenet":
+        calibration, = (tmp_path / "runs").rglob("calibration.json")
+        assert json.loads(calibration.read_text())["best"] == level
 
 
 @pytest.mark.slow
