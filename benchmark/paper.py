@@ -132,8 +132,8 @@ def compare_paper(board: dict, current: dict | None = None) -> str:
         if floor and any(e["method"] != "mean-shape" for e in entries):
             out.append("\nAgainst the mean-shape floor (no paper counterpart; every method must be below 1 in CD "
                        "and above 1 in IoU):\n")
-            out.append("| Method | Setting | Views | CD / mean-shape | IoU / mean-shape |")
-            out.append("|---|---|---|---|---|")
+            out.append("| Method | Setting | train views | eval views | CD / mean-shape | IoU / mean-shape |")
+            out.append("|---|---|---|---|---|---|")
             for e in entries:
                 if e["method"] == "mean-shape":
                     continue
@@ -142,8 +142,8 @@ def compare_paper(board: dict, current: dict | None = None) -> str:
                 label = e["method"] + (f" ({e['ablation']})" if e["ablation"] else "")
                 if e["stale"]:
                     label, stale = f"{label} {STALE_MARK}", True
-                out.append(f"| {label} | {e['setting']} | {e['eval_views']} | {_cell(r and r[0])} | "
-                           f"{_cell(r and r[1])} |")
+                out.append(f"| {label} | {e['setting']} | {e['train_views'] or '-'} | {e['eval_views']} | "
+                           f"{_cell(r and r[0])} | {_cell(r and r[1])} |")
         if stale:
             out.append("\n" + STALE_LINE)
         out.append("")

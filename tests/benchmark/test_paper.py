@@ -24,7 +24,7 @@ def test_compare_paper_prints_ratios_side_by_side(tmp_path):
     assert "| StrobeNet / OccNet-C | canonical | 1 | 0.634 | 0.634 | 1.193 | 1.194 | yes |" in text
     assert "| StrobeNet / OccNet-F | input | 1 | 0.761 | - | 1.074 | - | - |" in text
     assert "| StrobeNet no-consistency / full | canonical | 2 | 1.078 | 1.078 | 0.924 | 0.924 | yes |" in text
-    assert "| strobenet | canonical | 1 | 0.166 | 3.040 |" in text  # against the mean-shape floor
+    assert "| strobenet | canonical | 1 | 1 | 0.166 | 3.040 |" in text  # against the mean-shape floor
 
 
 def test_compare_paper_on_an_empty_leaderboard():
