@@ -369,7 +369,7 @@ def _plots(entries: list[dict], folder: Path, stem: str) -> list[tuple[str, str]
         mine = [e for e in entries if e["setting"] == setting]
         if not mine:
             continue
-        figure, axes = plt.subplots(1, 2, figsize=(10, 4))
+        figure, axes = plt.subplots(1, 2, figsize=(11, 4))
         for series in view_series(mine):
             for ax, metric in zip(axes, ("cd", "iou"), strict=True):
                 xs, ys = series[metric]
@@ -387,17 +387,17 @@ def _plots(entries: list[dict], folder: Path, stem: str) -> list[tuple[str, str]
             ax.set_xticks(counts)
             ax.set_xlim(counts[0] - 0.5, counts[-1] + 0.5)
             ax.grid(alpha=0.3)
-        axes[1].legend(fontsize=7)
+        axes[1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))  # beside: never over points
         figure.suptitle(f"{setting} articulation")
         figure.tight_layout()
         name = f"{stem}-{setting}-views.png"
-        figure.savefig(folder / name, dpi=100)
+        figure.savefig(folder / name, dpi=100, bbox_inches="tight")
         plt.close(figure)
         made.append((name, f"CD and IoU against the number of views ({setting})"))
 
         categories = ordered_categories(mine)
         bars = sorted(mine, key=lambda e: (e["eval_views"], _method_rank(e)))
-        figure, axes = plt.subplots(1, 2, figsize=(10, 4))
+        figure, axes = plt.subplots(1, 2, figsize=(11, 4))
         width = 0.8 / max(len(bars), 1)
         for k, e in enumerate(bars):
             for ax, metric in zip(axes, ("cd", "iou"), strict=True):
@@ -409,10 +409,10 @@ def _plots(entries: list[dict], folder: Path, stem: str) -> list[tuple[str, str]
             ax.set_xticks([i + 0.4 - width / 2 for i in range(len(categories))], categories)
             ax.set_title(title, fontsize=10)
             ax.grid(alpha=0.3, axis="y")
-        axes[1].legend(fontsize=7)
+        axes[1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))  # beside: never over points
         figure.tight_layout()
         name = f"{stem}-{setting}-categories.png"
-        figure.savefig(folder / name, dpi=100)
+        figure.savefig(folder / name, dpi=100, bbox_inches="tight")
         plt.close(figure)
         made.append((name, f"per-category CD and IoU ({setting})"))
     return made
