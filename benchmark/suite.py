@@ -39,7 +39,7 @@ EVAL_MINUTES = {"smoke": 0.2, "cpu": 4.0, "paper": 30.0}
 #: the others, so none is assumed.
 TWO_PROCESS_SPEEDUP = {"strobenet": 1.79}
 #: RunConfig fields that change how a run works, not what it measures.
-OPERATIONAL_FIELDS = ("workers", "gallery", "verify", "train_processes")
+OPERATIONAL_FIELDS = ("workers", "gallery", "verify", "train_processes", "reevaluate")
 
 
 @dataclass(frozen=True)

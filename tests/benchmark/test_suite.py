@@ -69,7 +69,8 @@ def test_resuming_with_other_operational_options_skips_finished_runs(tmp_path, m
     base = RunConfig(method="strobenet", profile="smoke", reports_dir=tmp_path, workers=2)
     run_suite(base, log=lambda s: None, tables=("table3",))
     assert len(calls) == 2
-    results = run_suite(replace(base, workers=1, gallery=True), log=lambda s: None, tables=("table3",))
+    results = run_suite(replace(base, workers=1, gallery=True, verify=True, train_processes=2, reevaluate=True),
+                        log=lambda s: None, tables=("table3",))
     assert [status for _, status in results] == ["skipped", "skipped"] and len(calls) == 2
     results = run_suite(replace(base, seed=1), log=lambda s: None, tables=("table3",))
     assert [status for _, status in results] == ["done", "done"]  # another seed is another result
@@ -148,3 +149,13 @@ def test_dry_run_of_a_selection(tmp_path):
                                        "--tables", "table1,scaling", "--dry-run", "--reports", str(tmp_path)])
     assert result.exit_code == 0, result.output
     assert result.output.count("[todo]") == 4 and "4 of 4 runs to do" in result.output
+
+
+def test_every_run_field_is_either_part_of_a_suite_entrys_identity_or_operational():
+    # A new RunConfig field changes every entry's key unless it is listed in OPERATIONAL_FIELDS:
+    # a finished suite would then run again from the start. Adding one means deciding which it is.
+    from dataclasses import fields
+
+    identity = {f.name for f in fields(RunConfig)} - set(suite_module.OPERATIONAL_FIELDS)
+    assert identity == {"method", "categories", "setting", "views", "eval_views", "profile", "data", "data_cache",
+                        "runs_dir", "reports_dir", "seed", "ablation", "method_options"}
