@@ -31,17 +31,22 @@ def calibrate_level(model, dataset, category: str, mode: str = "stroboscope", it
     ``category`` for each of ``strobenet.calibrate.LEVELS``, ``model`` (an
     ``baselines.api.OccNetReconstructor``) meshed on its own grid over its own volume; ``best``
     is the level of the highest ``criterion`` score (the lowest such level on ties)."""
-    import torch
     import trimesh
     from tqdm import tqdm
 
-    from baselines.evaluate import ground_truth_parts, iou
+    from baselines.evaluate import ground_truth_parts
     from baselines.mesh import grid_points
-    from datagen.meshing import iso_surface
     from datagen.occupancy import inside_parts
     from datagen.reader import MultiViewDataset
     from datagen.seeding import rng_for
-    from strobenet.calibrate import CRITERIA, FSCORE_TAU, LEVELS, SURFACE_POINTS, surface_fscore
+    from strobenet.calibrate import (
+        CRITERIA,
+        FSCORE_TAU,
+        LEVELS,
+        SURFACE_POINTS,
+        choose_level,
+        level_scores,
+    )
 
     if criterion not in CRITERIA:
         raise ValueError(f"Unknown criterion {criterion!r}. Valid values are: {', '.join(CRITERIA)}")
@@ -52,7 +57,7 @@ def calibrate_level(model, dataset, category: str, mode: str = "stroboscope", it
     count = min(items, len(data))
     low, high = model.volume
     nodes, shape, _ = grid_points(low, high, model.resolution)
-    logit_levels = [float(np.log(level / (1 - level))) for level in LEVELS]
+    logit_levels = [float(np.log(level / (1 - level))) for level in LEVELS]  # reconstruct() meshes logits
     scores = {"iou": np.zeros(len(LEVELS)), "fscore": np.zeros(len(LEVELS))}
     for index in tqdm([int(i * len(data) / count) for i in range(count)], desc="calibrate", disable=not progress):
         key, pose = data.item_key(index)
@@ -63,19 +68,13 @@ def calibrate_level(model, dataset, category: str, mode: str = "stroboscope", it
         truth = inside_parts(parts, queries)
         surface = trimesh.sample.sample_surface(trimesh.util.concatenate(parts), SURFACE_POINTS, seed=seed)[0]
         rgb = data[index]["rgb"]
-        with torch.no_grad():
-            code = model.code([{"rgb": rgb[v]} for v in range(model.num_views)])
-            values = model.logits_for_code(code, queries.astype(np.float32))
-            grid = model.logits_for_code(code, nodes).reshape(shape)
-        scores["iou"] += [iou(values > level, truth) for level in logit_levels]
-        scores["fscore"] += [surface_fscore(iso_surface(grid, low, high, level), surface, FSCORE_TAU, seed=seed)
-                             for level in logit_levels]
-    for values in scores.values():
-        values /= count
-    best = int(np.argmax(scores[criterion]))
-    return {"levels": list(LEVELS), "criterion": criterion, "best": float(LEVELS[best]),
-            "iou": [round(float(s), 4) for s in scores["iou"]],
-            "fscore": [round(float(s), 4) for s in scores["fscore"]], "fscore_tau": FSCORE_TAU,
+        code = model.code([{"rgb": rgb[v]} for v in range(model.num_views)])  # both calls run without gradients
+        values = model.logits_for_code(code, queries.astype(np.float32))
+        grid = model.logits_for_code(code, nodes).reshape(shape)
+        ious, fscores = level_scores(values, truth, grid, (low, high), surface, FSCORE_TAU, seed, logit_levels)
+        scores["iou"] += ious
+        scores["fscore"] += fscores
+    return {**choose_level(scores["iou"], scores["fscore"], count, criterion), "fscore_tau": FSCORE_TAU,
             "resolution": model.resolution, "items": count, "points": points, "split": "train",
             "views": model.num_views, "seed": seed}
 

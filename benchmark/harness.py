@@ -225,11 +225,15 @@ def render_profile_dataset(profile: Profile, categories: list[str], seed: int, c
 
 
 # ------------------------------------------------------------------ fit
+def fit_folder(runs_dir: Path, method: str, category: str, fit_info: dict) -> Path:
+    """Where the fit described by ``fit_info`` lives: ``runs_dir/<method>/<category>/<fit key>``."""
+    return Path(runs_dir) / method / category / config_hash(fit_info)
+
+
 def fit_or_load(method: Method, train_data: TrainData, method_config, fit_info: dict, runs_dir: Path,
                 log: Callable[[str], None]) -> tuple[float, bool]:
     """Fit ``method`` (or reload its finished fit); returns (fit wall seconds, reused)."""
-    key = config_hash(fit_info)
-    fit_dir = Path(runs_dir) / method.name / train_data.category / key
+    fit_dir = fit_folder(runs_dir, method.name, train_data.category, fit_info)
     recorded = (fit_dir / FIT_RECORD).exists()
     reloaded = _reload_fit(method, train_data, method_config, fit_info, fit_dir, log)
     if reloaded is not None:
@@ -354,7 +358,7 @@ def run_benchmark(config: RunConfig, log: Callable[[str], None] = print) -> RunO
         train_seconds += seconds
         reused = reused and was_reused
         methods[category] = method
-        fits[category] = fit_reference(Path(config.runs_dir) / cls.name / category / config_hash(fit_info))
+        fits[category] = fit_reference(fit_folder(config.runs_dir, cls.name, category, fit_info))
 
     common = {
         "schema_version": SCHEMA_VERSION,

@@ -57,6 +57,30 @@ def surface_fscore(mesh, truth_points: np.ndarray, tau: float = FSCORE_TAU, samp
     return 0.0 if precision + recall == 0 else 2 * precision * recall / (precision + recall)
 
 
+def level_scores(values: np.ndarray, truth: np.ndarray, grid: np.ndarray, box, surface: np.ndarray,
+                 tau: float = FSCORE_TAU, seed: int = 0, levels=LEVELS) -> tuple[list[float], list[float]]:
+    """(IoU, F-score) of one item at each of ``levels`` (default :data:`LEVELS`, probabilities):
+    ``values`` (N,) at query points whose true occupancy is ``truth`` (N,) bool, ``grid`` (X, Y, Z)
+    at the nodes of ``box``, meshed for the F-score against the true-surface samples ``surface``.
+    ``values``, ``grid`` and ``levels`` share one scale (a model meshing logits passes logit levels)."""
+    from datagen.meshing import iso_surface
+    from strobenet.evaluate import iou
+
+    ious = [iou(values > level, truth) for level in levels]
+    fscores = [surface_fscore(iso_surface(grid, *box, level), surface, tau, seed=seed) for level in levels]
+    return ious, fscores
+
+
+def choose_level(iou_sums, fscore_sums, count: int, criterion: str) -> dict:
+    """The mean scores over ``count`` items and the level of the best ``criterion`` mean (the
+    lowest such level on ties), as ``calibrate_*`` results report them."""
+    scores = {"iou": np.asarray(iou_sums, dtype=float) / max(count, 1),
+              "fscore": np.asarray(fscore_sums, dtype=float) / max(count, 1)}
+    return {"levels": list(LEVELS), "criterion": criterion, "best": float(LEVELS[int(np.argmax(scores[criterion]))]),
+            "iou": [round(float(v), 4) for v in scores["iou"]],
+            "fscore": [round(float(v), 4) for v in scores["fscore"]]}
+
+
 def calibrate_threshold(model, dataset, category: str, views: int = 2, items: int = DEFAULT_ITEMS,
                         points: int = DEFAULT_POINTS, mode: str = "stroboscope", seed: int = 0,
                         criterion: str = "fscore", resolution: int | None = None, tau: float = FSCORE_TAU,
@@ -67,10 +91,9 @@ def calibrate_threshold(model, dataset, category: str, views: int = 2, items: in
     import trimesh
     from tqdm import tqdm
 
-    from datagen.meshing import iso_surface
     from datagen.occupancy import inside_parts
     from strobenet.data import StrobeNetDataset
-    from strobenet.evaluate import iou, truth_shape, uniform_points
+    from strobenet.evaluate import truth_shape, uniform_points
     from strobenet.mesh import grid_points
 
     if criterion not in CRITERIA:
@@ -101,16 +124,11 @@ def calibrate_threshold(model, dataset, category: str, views: int = 2, items: in
         with torch.no_grad():
             values = prob(torch.from_numpy(queries.astype(np.float32))).numpy()
             grid = prob(nodes).numpy().reshape((resolution,) * 3)
-        scores["iou"] += [iou(values > level, truth) for level in LEVELS]
-        scores["fscore"] += [surface_fscore(iso_surface(grid, *box, level), surface, tau, seed=seed)
-                             for level in LEVELS]
-    for values in scores.values():
-        values /= max(count, 1)
-    best = int(np.argmax(scores[criterion]))
-    return {"levels": list(LEVELS), "criterion": criterion, "best": float(LEVELS[best]),
-            "iou": [round(float(s), 4) for s in scores["iou"]],
-            "fscore": [round(float(s), 4) for s in scores["fscore"]], "fscore_tau": tau, "resolution": resolution,
-            "items": count, "points": points, "split": "train", "views": views}
+        ious, fscores = level_scores(values, truth, grid, box, surface, tau, seed)
+        scores["iou"] += ious
+        scores["fscore"] += fscores
+    return {**choose_level(scores["iou"], scores["fscore"], count, criterion), "fscore_tau": tau,
+            "resolution": resolution, "items": count, "points": points, "split": "train", "views": views}
 
 
 def calibrate_model(checkpoint: str | Path, data: str | Path, *, views: int = 2, items: int = DEFAULT_ITEMS,

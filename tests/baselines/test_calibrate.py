@@ -73,9 +73,11 @@ def test_a_lower_level_meshes_more_of_the_same_occupancy(smoke_run):
     low, high = load_model(out / "checkpoint.pt", level=0.5).volume
     points = (low + np.random.default_rng(1).random((3000, 3)) * (high - low)).astype(np.float32)
     prob = 1 / (1 + np.exp(-load_model(out / "checkpoint.pt").occupancy_logits(views, points)))
-    level = float(np.quantile(prob, 0.5))  # half the points inside: the mesh cannot be empty or the box
-    mesh = load_model(out / "checkpoint.pt", level=level).reconstruct(views)
-    assert len(mesh.faces) > 0
+    low_level, high_level = (float(np.quantile(prob, q)) for q in (0.3, 0.7))  # neither empty nor the box
+    more = load_model(out / "checkpoint.pt", level=low_level).reconstruct(views)
+    less = load_model(out / "checkpoint.pt", level=high_level).reconstruct(views)
+    assert len(more.faces) > 0 and len(less.faces) > 0
+    assert more.volume > less.volume  # closed meshes: the lower level encloses more
     with pytest.raises(ValueError, match=r"level must be a probability in \(0, 1\)"):
         load_model(out / "checkpoint.pt", level=1.0)
 
