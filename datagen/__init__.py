@@ -1,2 +1,2 @@
 """datagen: articulated assets -> multi-view renders -> sharded HDF5."""
-__version__ = "0.1.0"
+__version__ = "0.2.0"

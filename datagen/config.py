@@ -15,6 +15,14 @@ from pathlib import Path
 
 FORMAT_VERSION = "1.0"
 
+#: Version of the procedural geometry, part of every config hash so that a cached dataset is never
+#: reused across a change of what the generators build. Bump it whenever a generator, or the
+#: solid-modelling library under them, changes an output mesh.
+#: 1: manifold3d 3.x. 2: manifold3d 4.x: the same solids to float32 precision (bounds within 2e-8 m,
+#: volumes within 2e-7 relative) but triangulated differently (up to 12% more or fewer faces), so
+#: rendered arrays differ in the last bits.
+GEOMETRY_VERSION = 2
+
 
 @dataclass(frozen=True)
 class OccupancyConfig:
@@ -97,9 +105,10 @@ class RenderConfig:
 
     @property
     def hash(self) -> str:
-        """sha256 (first 16 hex digits) of the canonical JSON of this config."""
+        """sha256 (first 16 hex digits) of the canonical JSON of this config and the versions of
+        the format and of the procedural geometry."""
         text = json.dumps(self.to_dict(), sort_keys=True, default=str)
-        return hashlib.sha256(f"{FORMAT_VERSION}:{text}".encode()).hexdigest()[:16]
+        return hashlib.sha256(f"{FORMAT_VERSION}:{GEOMETRY_VERSION}:{text}".encode()).hexdigest()[:16]
 
 
 def load_recipe(name_or_path: str) -> dict:

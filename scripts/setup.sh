@@ -1,8 +1,13 @@
 #!/usr/bin/env bash
-# Install everything the project needs into ./.venv (idempotent).
+# Install everything the project needs into ./.venv, exactly as locked (idempotent).
 #  - Debian packages for headless OpenGL (EGL + Mesa llvmpipe) used by pyrender.
-#  - PyTorch pinned first: an unpinned install pulls a multi-GB CUDA build (shared/PLATFORM.md).
-#  - The project itself, editable, with its dev extra.
+#  - requirements.lock: every Python package pinned with sha256 hashes (scripts/lock.sh writes
+#    it), torch's CPU build included; installed with --require-hashes and --no-deps, so nothing
+#    is resolved on this machine and nothing newer than what was tested can slip in.
+#  - The project itself, editable, with --no-deps and no build isolation (its build tools are in
+#    the lock too), then `pip check`.
+#  - The SAPIEN renderer's CPU Vulkan device (optional; scripts/setup_lavapipe.sh).
+# Supported: CPython 3.11 on Linux x86_64 (what the lock is for). PYTHON picks the interpreter.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -18,11 +23,27 @@ if [ "${#missing[@]}" -gt 0 ]; then
 fi
 
 PYTHON="${PYTHON:-python3}"
+version="$("$PYTHON" -c 'import platform, sys; print(f"{sys.version_info[0]}.{sys.version_info[1]} {platform.machine()}")')"
+if [ "$version" != "3.11 x86_64" ]; then
+  echo "setup: requirements.lock is for CPython 3.11 on x86_64, got $version from $PYTHON;" \
+       "set PYTHON to a python3.11, or install unlocked with 'pip install -e .[dev]'" >&2
+  exit 2
+fi
 [ -x .venv/bin/python ] || "$PYTHON" -m venv .venv
-.venv/bin/python -m pip install -q --upgrade pip
-.venv/bin/python -m pip install -q "torch==2.13.0"
-.venv/bin/python -m pip install -q -e ".[dev,distributed]"
+PIP=(.venv/bin/python -m pip)
+
+# torch's CPU wheel is not on PyPI: pip takes it from a configured find-links folder where one
+# holds it (this project's machines keep it on disk), else from PyTorch's CPU index.
+TORCH_PIN="$(grep -o '^torch==[^ ]*' requirements.lock)"
+extra=()
+if ! "${PIP[@]}" install -q --dry-run --no-deps --no-index "$TORCH_PIN" >/dev/null 2>&1; then
+  extra+=(--extra-index-url "https://download.pytorch.org/whl/cpu")
+fi
+"${PIP[@]}" install -q --require-hashes --no-deps "${extra[@]}" -r requirements.lock
+"${PIP[@]}" install -q --no-deps --no-build-isolation -e .
+"${PIP[@]}" check
+
 # Optional SAPIEN renderer (CPU Vulkan via a private copy of Mesa 25 lavapipe); the
 # pyrender default does not need it, so a failure here only disables --renderer sapien.
 bash scripts/setup_lavapipe.sh >/dev/null || echo "setup: SAPIEN renderer not available (scripts/setup_lavapipe.sh failed)" >&2
-echo "setup: environment ready in .venv"
+echo "setup: environment ready in .venv (locked: $(grep -c '^[A-Za-z0-9]' requirements.lock) packages)"

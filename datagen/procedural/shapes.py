@@ -19,6 +19,20 @@ CIRCLE_SEGMENTS = 24
 
 _AXES = {"x": 0, "y": 1, "z": 2}
 
+#: ``CrossSection.offset``'s mitre limit (manifold3d's default); it only matters for mitred joins.
+_MITER_LIMIT = 2.0
+
+
+def round_offset(section: CrossSection, delta: float, segments: int = CIRCLE_SEGMENTS) -> CrossSection:
+    """``section`` grown by ``delta`` with round joins of ``segments`` per full circle.
+
+    The one place that calls ``CrossSection.offset``: manifold3d 4 renamed its
+    ``circular_segments`` keyword to ``quality`` (an int keeps 3.x's meaning), so the count is
+    passed by position, which both 3.x and 4.x accept. ``sphere``, ``cylinder`` and ``circle``
+    below pass it by position for the same reason.
+    """
+    return section.offset(delta, JoinType.Round, _MITER_LIMIT, segments)
+
 
 def to_trimesh(solid: Manifold) -> trimesh.Trimesh:
     """Convert a manifold solid to a trimesh (float64 vertices, merged)."""
@@ -76,7 +90,7 @@ def rounded_rect_prism(width: float, height: float, depth: float, corner: float,
     corner = float(min(corner, 0.49 * min(width, height)))
     section = CrossSection.square((width - 2 * corner, height - 2 * corner), center=True)
     if corner > 1e-6:
-        section = section.offset(corner, JoinType.Round, circular_segments=CIRCLE_SEGMENTS)
+        section = round_offset(section, corner)
     solid = Manifold.extrude(section, depth).translate((0, 0, -depth / 2))
     return _orient_z(solid, axis).translate(tuple(float(c) for c in center))
 
@@ -157,7 +171,7 @@ def rounded_slab(width: float, height: float, depth: float, corner: float = 0.0,
         reach = corner - edge + edge * np.cos(angle)
         section = CrossSection.square(core, center=True)
         if reach > 1e-6:
-            section = section.offset(reach, JoinType.Round, circular_segments=CIRCLE_SEGMENTS)
+            section = round_offset(section, reach)
         outline = np.concatenate([np.asarray(p, dtype=np.float64) for p in section.to_polygons()])
         for z in (-1.0, 1.0):
             level = z * (depth / 2 - edge + edge * np.sin(angle))

@@ -26,7 +26,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from manifold3d import CrossSection, JoinType, Manifold
+from manifold3d import CrossSection, Manifold
 
 from datagen.procedural import register_generator
 from datagen.procedural.asset import AssetSpec, JointSpec, PartSpec
@@ -35,6 +35,7 @@ from datagen.procedural.shapes import (
     box,
     cylinder,
     difference,
+    round_offset,
     rounded_rect_prism,
     to_trimesh,
     union,
@@ -175,7 +176,7 @@ def _frustum(width: float, depth: float, corner: float, y0: float, y1: float, in
     corner = min(corner, 0.49 * min(width, depth))
     section = CrossSection.square((width - 2 * corner, depth - 2 * corner), center=True)
     if corner > 1e-6:
-        section = section.offset(corner, JoinType.Round, circular_segments=CIRCLE_SEGMENTS)
+        section = round_offset(section, corner)
     scale = ((width - 2 * inset) / width, (depth - 2 * inset) / depth)
     # Extruded along +z with the scaled end at z = y1 - y0; rotating +90 deg about x
     # sends z to -y (the scaled end to the bottom) and the section's y to z.

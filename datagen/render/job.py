@@ -29,7 +29,7 @@ from datagen import __version__
 from datagen.articulated import ArticulatedObject
 from datagen.categories import Category, get_category
 from datagen.collisions import CollisionProbe
-from datagen.config import FORMAT_VERSION, RenderConfig
+from datagen.config import FORMAT_VERSION, GEOMETRY_VERSION, RenderConfig
 from datagen.frames import joint_labels, nocs_frame, part_motions
 from datagen.nocs import nocs_maps
 from datagen.occupancy import occupancy_samples
@@ -421,19 +421,32 @@ def write_manifest(out: Path, plan: DatasetPlan) -> dict:
         splits.setdefault(name, {}).setdefault("train", [])
         splits[name].setdefault("test", [])
     manifest = {
-        "format_version": FORMAT_VERSION, "generator": {"name": "datagen", "version": __version__},
+        "format_version": FORMAT_VERSION, "generator": _generator_info(),
         "config": config.to_dict(), "config_hash": config.hash, "seed": config.seed,
         "categories": categories, "splits": splits, "shards": shards, "broken_assets": plan.broken,
         "totals": {"views": total_views, "bytes": total_bytes, "shards": len(shards)},
     }
     card = (Path(__file__).resolve().parents[1] / "dataset_card.md").read_text().format(
-        format_version=FORMAT_VERSION, generator_version=__version__, seed=config.seed, config_hash=config.hash,
+        format_version=FORMAT_VERSION, generator_version=_generator_text(), seed=config.seed, config_hash=config.hash,
         categories=", ".join(config.categories), num_views=total_views, num_shards=len(shards),
         total_bytes=f"{total_bytes / 1e6:.1f} MB", compression=config.compression, occ_near=config.occupancy.near,
         occ_uniform=config.occupancy.uniform, occ_surface=config.occupancy.surface)
     _atomic_write(out / "DATASET_CARD.md", card)
     _atomic_write(out / "manifest.json", json.dumps(manifest, indent=2) + "\n")
     return manifest
+
+
+def _generator_info() -> dict:
+    """What made the dataset: the generator's version and its procedural geometry's."""
+    from importlib.metadata import version
+
+    return {"name": "datagen", "version": __version__, "geometry_version": GEOMETRY_VERSION,
+            "manifold3d": version("manifold3d")}
+
+
+def _generator_text() -> str:
+    info = _generator_info()
+    return f"{info['version']} (procedural geometry v{info['geometry_version']}, manifold3d {info['manifold3d']})"
 
 
 def _atomic_write(path: Path, text: str) -> None:
