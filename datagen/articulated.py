@@ -184,3 +184,44 @@ class ArticulatedObject:
                 )
             )
         return ArticulatedObject(self.name, parts, tuple(joints), self.source, dict(self.metadata))
+
+    def rotated(self, rotation: np.ndarray) -> ArticulatedObject:
+        """A copy expressed in another object frame: every point p becomes ``rotation @ p``
+        ((3, 3) proper rotation); joint origins and axes turn with the geometry."""
+        r = np.asarray(rotation, dtype=np.float64).reshape(3, 3)
+        if not np.allclose(r @ r.T, np.eye(3), atol=1e-9) or np.linalg.det(r) < 0:
+            raise ValueError(f"expected a proper rotation matrix, got {r.tolist()}")
+        matrix = np.eye(4)
+        matrix[:3, :3] = r
+        parts = tuple(Part(p.name, p.id, p.mesh.copy().apply_transform(matrix), p.links) for p in self.parts)
+        joints = tuple(
+            Joint(j.name, j.type, j.parent, j.child, r @ j.origin, r @ j.axis, j.lower, j.upper, j.source)
+            for j in self.joints
+        )
+        return ArticulatedObject(self.name, parts, joints, self.source, dict(self.metadata))
+
+    def rezeroed(self, zeros: Sequence[float] | np.ndarray, signs: Sequence[int] | np.ndarray) -> ArticulatedObject:
+        """A copy whose joint values are measured from ``zeros`` (J,) of this object, in the
+        direction ``signs`` (J,) of +-1: its value q' poses it as this object at
+        ``zeros + signs * q'``.
+
+        The copy's zero configuration is this object posed at ``zeros`` (its meshes and joint
+        lines moved there), each axis is multiplied by its sign, and the limits become
+        ``signs * (limits - zeros)``, re-sorted. Exact because a joint's motions about one
+        line (or along one axis) commute: M(q0 + s q') = M(q0) M_s(q').
+        """
+        zeros = self.joint_values(zeros)
+        signs = np.asarray(signs, dtype=np.float64).reshape(-1)
+        if signs.shape != (len(self.joints),) or not np.all(np.abs(signs) == 1):
+            raise ValueError(f"expected {len(self.joints)} signs of +1 or -1, got {signs.tolist()}")
+        transforms = self.part_transforms(zeros)
+        parts = tuple(Part(p.name, p.id, p.mesh.copy().apply_transform(t), p.links)
+                      for p, t in zip(self.parts, transforms, strict=True))
+        joints = []
+        for k, j in enumerate(self.joints):
+            frame = transforms[j.parent - 1]
+            limits = sorted((signs[k] * (j.lower - zeros[k]), signs[k] * (j.upper - zeros[k])))
+            joints.append(Joint(j.name, j.type, j.parent, j.child, frame[:3, :3] @ j.origin + frame[:3, 3],
+                                signs[k] * (frame[:3, :3] @ j.axis), float(limits[0]) + 0.0,
+                                float(limits[1]) + 0.0, j.source))
+        return ArticulatedObject(self.name, parts, tuple(joints), self.source, dict(self.metadata))

@@ -63,7 +63,8 @@ class JointRange:
     canonical: float
 
     def to_native(self, value: float, lower: float, upper: float) -> float:
-        """``value`` in the manifest's unit -> radians/metres for an asset with these limits."""
+        """``value`` in the manifest's unit -> radians/metres for an asset joint with these limits,
+        measured from the category's zero (assets are conformed first: ``datagen.conventions``)."""
         if self.unit == "deg":
             return math.radians(value)
         if self.unit == "fraction":
@@ -71,10 +72,24 @@ class JointRange:
         return float(value)
 
     def native_range(self, lower: float, upper: float) -> tuple[float, float]:
-        return self.to_native(self.range[0], lower, upper), self.to_native(self.range[1], lower, upper)
+        """The sampling range in native units, clipped to the asset's limits [lower, upper]
+        (a real asset's joint may not reach the category's whole range; :meth:`clipped` tells)."""
+        low, high = self.to_native(self.range[0], lower, upper), self.to_native(self.range[1], lower, upper)
+        low, high = _clip(low, lower, upper), _clip(high, lower, upper)
+        return low, high
 
     def native_canonical(self, lower: float, upper: float) -> float:
-        return self.to_native(self.canonical, lower, upper)
+        """The canonical value in native units, clipped to the asset's limits."""
+        return _clip(self.to_native(self.canonical, lower, upper), lower, upper)
+
+    def clipped(self, lower: float, upper: float) -> bool:
+        """Whether the asset's limits cut the category's range or canonical value."""
+        raw = [self.to_native(v, lower, upper) for v in (*self.range, self.canonical)]
+        return any(_clip(v, lower, upper) != v for v in raw)
+
+
+def _clip(value: float, lower: float, upper: float) -> float:
+    return float(min(max(value, lower), upper))
 
 
 @dataclass(frozen=True)
@@ -149,6 +164,13 @@ def load_category(path: str | Path) -> Category:
         raise ManifestError(f"{path}: cannot read manifest: {error.strerror}") from error
     except tomllib.TOMLDecodeError as error:
         raise ManifestError(f"{path}: not valid TOML: {error}") from error
+    return category_from_table(table, path)
+
+
+def category_from_table(table: dict, path: str | Path) -> Category:
+    """Validate a category table (a manifest file's fields; also a category derived from a URDF,
+    ``datagen.sources.derive_category``); ``path`` names it in errors."""
+    path = Path(path)
     f = _Fields(path, table)
     name = f.get("name", str, "a category name")
     parts = f.get("parts", list, "a list of part names, base first")

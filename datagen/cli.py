@@ -9,6 +9,9 @@ import click
 
 from datagen.cli_common import split_names, user_errors
 
+#: Axis names for --up / --front (as in manifests/categories: orientation.up / front).
+AXIS_CHOICES = ("+x", "-x", "+y", "-y", "+z", "-z")
+
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 100})
 @click.version_option(package_name="strobenet-toolkit")
@@ -119,8 +122,15 @@ def _check_backend_installed(ctx, param, value):
 @click.option("--resolution", callback=_parse_resolution, metavar="WxH", help="Image size [default: 320x240].")
 @click.option("--seed", type=click.IntRange(min=0), help="Global seed [default: 0].")
 @click.option("--renderer", type=click.Choice(["pyrender", "sapien"]), help="Renderer backend [default: pyrender].")
-@click.option("--source", type=click.Path(exists=True, file_okay=False), help="Folder of real URDF assets (one per subfolder).")
-@click.option("--mapping", type=click.Path(exists=True, dir_okay=False), help="JSON mapping URDF links/joints to the category's.")
+@click.option("--source", type=click.Path(exists=True),
+              help="Real URDF assets: a .urdf file, an asset folder (e.g. PartNet-Mobility), or a folder of them.")
+@click.option("--mapping", type=click.Path(exists=True, dir_okay=False),
+              help="JSON mapping URDF links/joints (and the asset's up/front and closed limits) to the category's "
+                   "[default: PartNet-Mobility folders by manifests/sources/partnet_mobility.toml].")
+@click.option("--up", type=click.Choice(AXIS_CHOICES), default="+z", show_default=True,
+              help="With --source and no --category: the URDF's up axis.")
+@click.option("--front", type=click.Choice(AXIS_CHOICES), default="+x", show_default=True,
+              help="With --source and no --category: the URDF's front (forward) axis.")
 @click.option("--on-broken", type=click.Choice(["stop", "skip"]), default="stop", show_default=True,
               help="What to do with a broken --source asset.")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("data"), show_default=True)
@@ -138,7 +148,7 @@ def _check_backend_installed(ctx, param, value):
 @click.option("--progress/--no-progress", default=True, show_default=True)
 @user_errors
 def render(category, recipe, poses, views, train_instances, test_instances, resolution, seed, renderer, source,
-           mapping, on_broken, out, workers, backend, address, shard, overwrite, progress):
+           mapping, up, front, on_broken, out, workers, backend, address, shard, overwrite, progress):
     """Render multi-view RGB, depth, masks, NOCS/NAOCS, parts, joints and occupancy into sharded HDF5.
 
     Killed at any point, the same command resumes: complete shards are kept, the
@@ -149,7 +159,9 @@ def render(category, recipe, poses, views, train_instances, test_instances, reso
     Examples:
       datagen render --category oven --poses 20 --views 8
       datagen render --recipe demo --out data/demo --workers 2
-      datagen render --category laptop --source ~/partnet/laptop --mapping laptop_map.json
+      datagen render --category laptop --source ~/partnet/laptop      # PartNet-Mobility folders, no mapping
+      datagen render --category laptop --source ~/urdfs --mapping laptop_map.json
+      datagen render --source robot.urdf --up +z --poses 4 --views 4    # any URDF: category derived from it
       datagen render --category all --shard 3/16      # one job of a 16-task array
       datagen render --recipe paper --backend ray --address auto   # on a Ray cluster
     """
@@ -160,8 +172,18 @@ def render(category, recipe, poses, views, train_instances, test_instances, reso
     fields = load_recipe(recipe) if recipe else {}
     if category:
         fields["categories"] = split_names(category, category_names(), "--category")
+    elif "categories" not in fields and source:
+        from datagen.sources import derive_category, source_assets
+
+        if up[1] == front[1]:
+            raise click.BadParameter(f"expected an axis other than --up {up}, got {front}", param_hint="--front")
+        assets = source_assets(source)
+        derived = derive_category(assets[0], up=up, front=front, test=test_instances or 0)
+        derived["splits"]["train"] = max(len(assets) - derived["splits"]["test"], 0)
+        fields["categories"] = [derived["name"]]
+        fields["derived_category"] = derived
     elif "categories" not in fields:
-        raise click.UsageError("give --category or --recipe")
+        raise click.UsageError("give --category, --recipe or --source")
     else:
         fields["categories"] = split_names(",".join(fields["categories"]), category_names(), "recipe categories")
     overrides = {"poses": poses, "views": views, "train_instances": train_instances,

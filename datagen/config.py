@@ -52,8 +52,10 @@ class SceneConfig:
 @dataclass(frozen=True)
 class RenderConfig:
     """categories: names; poses/views per instance/pose; instance counts per split (None =
-    the category's default); width x height pixels; renderer name; source/mapping: a folder
-    of real URDF assets and its mapping file (None = procedural)."""
+    the category's default); width x height pixels; renderer name; source/mapping: real URDF
+    assets (a .urdf file, an asset folder or a folder of them) and an optional mapping file
+    (None = procedural); derived_category: the category table derived from ``source`` when no
+    category was given (``datagen.sources.derive_category``)."""
 
     categories: tuple[str, ...]
     poses: int = 20
@@ -66,6 +68,7 @@ class RenderConfig:
     renderer: str = "pyrender"
     source: str | None = None
     mapping: str | None = None
+    derived_category: dict | None = None   # a category table derived from a --source URDF (no --category)
     instances_per_shard: int = 4
     compression: str = "lzf"
     occupancy: OccupancyConfig = field(default_factory=OccupancyConfig)

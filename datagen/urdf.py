@@ -14,7 +14,11 @@ movable joint (topological order, parents first, ties in document order) starts 
 part named after its child link. With a mapping
 ``{"category": ..., "parts": {part: [link, ...]}, "joints": {category_joint: urdf_joint}}``
 (the JSON :func:`datagen.procedural.asset.write_asset` writes beside its URDF)
-parts follow the mapping's order, the first being the base.
+parts follow the mapping's order, the first being the base; the root link and every link
+attached by a fixed (or unmapped) joint fold into their part without being listed. A mapping
+may also give the asset's conventions (``"up"``, ``"front"``, and joints as
+``{"joint": urdf_joint, "closed": "lower" | "upper" | value, "opens": +1 | -1}``); they are parsed
+into ``metadata["convention"]`` and applied by :func:`datagen.conventions.conform`.
 
 Safety: URDF (and COLLADA) XML is parsed with entity resolution, DTD loading
 and network access off, and any document with a DOCTYPE or entity declaration
@@ -39,9 +43,10 @@ import trimesh
 from lxml import etree
 
 from datagen.articulated import BASE_PART_ID, ArticulatedObject, Joint, Part
+from datagen.conventions import parse_convention
 from datagen.kinematics import rotation_matrix
 
-__all__ = ["AssetError", "load_articulated"]
+__all__ = ["AssetError", "JointInfo", "load_articulated", "read_joints"]
 
 #: The URDF a PartNet-Mobility folder holds.
 PARTNET_URDF = "mobility.urdf"
@@ -155,12 +160,37 @@ def load_articulated(
         "category": None if mapping_data is None else mapping_data.get("category"),
         "mapping": mapping_label,
     }
+    if mapping_data is not None:
+        metadata["convention"] = mapping_data["convention"]
     if mapping_data is not None and "params" in mapping_data:
         metadata["params"] = mapping_data["params"]
     meta_path = urdf_path.parent / PARTNET_META
     if meta_path.is_file():
         metadata["meta"] = _read_json(meta_path)
     return ArticulatedObject(robot_name, tuple(parts), tuple(object_joints), urdf_path, metadata)
+
+
+@dataclass(frozen=True)
+class JointInfo:
+    """One URDF joint as written (no geometry loaded): limits in radians / metres."""
+
+    name: str
+    type: str
+    parent: str
+    child: str
+    lower: float
+    upper: float
+
+
+def read_joints(path: str | Path) -> tuple[str, list[JointInfo]]:
+    """The root link and the joints of a URDF (file or asset folder) in topological order,
+    parents first, without loading any mesh. Raises :class:`AssetError` for invalid input."""
+    urdf_path = _find_urdf(Path(path))
+    root = _parse_xml(_read_bytes(urdf_path, "URDF"), str(urdf_path))
+    links = _parse_links(root, urdf_path)
+    joints = _parse_joints(root, urdf_path, links)
+    root_link, order = _joint_tree(links, joints, urdf_path)
+    return root_link, [JointInfo(j.name, j.type, j.parent, j.child, j.lower, j.upper) for j in order]
 
 
 # --------------------------------------------------------------------------- files
@@ -702,11 +732,24 @@ def _load_mapping(mapping, urdf_path: Path) -> tuple[dict | None, str | None]:
                 f'{label}: parts["{name}"]: expected a non-empty list of link names, got {part_links!r}'
             )
     joints = mapping.get("joints", {})
-    if not isinstance(joints, Mapping) or not all(isinstance(v, str) for v in joints.values()):
+    if not isinstance(joints, Mapping):
         raise AssetError(
             f'{label}: "joints": expected a {{category_joint: urdf_joint}} object, got {joints!r}'
         )
-    return dict(mapping), label
+    names = {}
+    for name, entry in joints.items():
+        urdf_name = entry.get("joint") if isinstance(entry, Mapping) else entry
+        if not isinstance(urdf_name, str):
+            raise AssetError(
+                f'{label}: joints["{name}"]: expected a URDF joint name or '
+                f'{{"joint": name, "closed": "lower" | "upper" | value, "opens": +1 | -1}}, got {entry!r}'
+            )
+        names[name] = urdf_name
+    try:
+        convention = parse_convention(mapping, label)
+    except ValueError as error:
+        raise AssetError(str(error)) from error
+    return {**mapping, "joints": names, "convention": convention}, label
 
 
 def _mapped_parts(
@@ -730,11 +773,12 @@ def _mapped_parts(
                     f'{label}: parts["{name}"]: link "{link}" is already listed in part "{part_names[listed[link]]}"'
                 )
             listed[link] = index
-    if listed.get(root) != 0:
+    if listed.get(root, 0) != 0:
         raise AssetError(
-            f'{label}: parts["{part_names[0]}"]: the first (base) part must list the root link "{root}", '
-            f"got {list(mapping['parts'][part_names[0]])}"
+            f'{label}: parts["{part_names[listed[root]]}"]: lists the root link "{root}", which always belongs '
+            f'to the first (base) part "{part_names[0]}"'
         )
+    listed[root] = 0  # the root link (and what is fixed to it) is the base without being listed
 
     mapped: dict[str, str] = {}  # URDF joint -> category joint
     joint_of_part: dict[int, str] = {}

@@ -18,7 +18,10 @@ work="$(mktemp -d -t strobenet-latest-XXXXXX)"
 trap 'rm -rf "$work"' EXIT
 candidate="$work/requirements.lock"
 
-OUTPUT="$candidate" bash scripts/lock.sh --upgrade
+"$PYTHON" -m venv "$work/venv"
+PIP=("$work/venv/bin/python" -m pip)
+"${PIP[@]}" install -q uv   # the resolver itself, newest release, in the throwaway venv
+OUTPUT="$candidate" UV="$work/venv/bin/uv" bash scripts/lock.sh --upgrade
 echo "check_latest: changes against requirements.lock:"
 pins() { grep -o '^[A-Za-z0-9][^ ]*' "$1" | sort -f; }
 if diff <(pins requirements.lock) <(pins "$candidate") >"$work/diff"; then
@@ -27,8 +30,6 @@ else
   grep '^[<>]' "$work/diff" | sed 's/^</  was/; s/^>/  now/'
 fi
 
-"$PYTHON" -m venv "$work/venv"
-PIP=("$work/venv/bin/python" -m pip)
 extra=()
 TORCH_PIN="$(grep -o '^torch==[^ ]*' "$candidate")"
 "${PIP[@]}" install -q --dry-run --no-deps --no-index "$TORCH_PIN" >/dev/null 2>&1 \

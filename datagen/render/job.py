@@ -36,6 +36,7 @@ from datagen.occupancy import occupancy_samples
 from datagen.render.backends import check_backend, render_on_ray
 from datagen.render.scene import apply_gamma, joint_ranges, sample_pose, sample_view
 from datagen.seeding import derive_seed, rng_for
+from datagen.sources import source_assets
 from datagen.verify import sha256_of
 
 #: Procedural test instances use asset indices from here on, so the test set does
@@ -43,6 +44,9 @@ from datagen.verify import sha256_of
 TEST_INDEX_OFFSET = 500_000
 #: Instances used to bound a category's posed volume, and joint values per joint tried.
 VOLUME_INSTANCES, VOLUME_STEPS = 16, 5
+#: Up to this many joints the posed volume comes from a grid of VOLUME_STEPS values per joint;
+#: beyond it (robot arms) from a conservative bound on each part's reach (:func:`_reach_balls`).
+VOLUME_GRID_JOINTS = 3
 RUN_RECORD = ".datagen/run.json"
 #: Free space below which a failed write is reported as a full disk.
 DISK_FULL_BYTES = 16 << 20
@@ -84,11 +88,13 @@ class DatasetPlan:
     broken: list[str] = field(default_factory=list)
 
 
-def source_assets(folder: Path) -> list[Path]:
-    """Asset folders under ``folder``: each subfolder holding a URDF, sorted by name."""
-    if not folder.is_dir():
-        raise ValueError(f"--source {folder}: not a folder")
-    return sorted(p for p in folder.iterdir() if p.is_dir() and any(p.glob("*.urdf")))
+def category_of(name: str, config: RenderConfig) -> Category:
+    """The category ``name`` of ``config``: a manifest's, or the one derived from its source."""
+    if config.derived_category is not None and config.derived_category.get("name") == name:
+        from datagen.categories import category_from_table
+
+        return category_from_table(config.derived_category, f"category derived from {config.source}")
+    return get_category(name)
 
 
 def _split_counts(config: RenderConfig, category: Category, available: int | None) -> dict[str, int]:
@@ -109,7 +115,7 @@ def plan_dataset(config: RenderConfig, on_broken: str = "stop", log: Callable[[s
     shards: list[ShardPlan] = []
     plan = DatasetPlan(config, shards)
     for name in config.categories:
-        category = get_category(name)
+        category = category_of(name, config)
         refs: dict[str, list[InstanceRef]] = {}
         if config.source is None:
             counts = _split_counts(config, category, None)
@@ -118,7 +124,7 @@ def plan_dataset(config: RenderConfig, on_broken: str = "stop", log: Callable[[s
                             for i in range(counts["test"])]
         else:
             usable = []
-            for folder in source_assets(Path(config.source)):
+            for folder in source_assets(config.source):
                 try:
                     _check_source_asset(folder, category, config)
                     usable.append(folder)
@@ -142,27 +148,52 @@ def plan_dataset(config: RenderConfig, on_broken: str = "stop", log: Callable[[s
     return plan
 
 
-def _mapping_for(folder: Path, config: RenderConfig):
-    if config.mapping is None:
-        return None
-    data = json.loads(Path(config.mapping).read_text())
-    if "assets" in data:
-        return data["assets"].get(folder.name, data.get("default"))
-    return data
+def _mapping_for(folder: Path, config: RenderConfig, category: Category):
+    """The mapping of source asset ``folder``: ``--mapping`` (whole source, or per asset under
+    "assets"), else the PartNet-Mobility table for such a folder, else None (the loader's default)."""
+    from datagen.sources import is_partnet_folder, partnet_mapping
+
+    if config.mapping is not None:
+        from datagen.urdf import AssetError
+
+        try:
+            data = json.loads(Path(config.mapping).read_text())
+        except (OSError, json.JSONDecodeError) as error:
+            raise AssetError(f"--mapping {config.mapping}: expected a readable JSON file: {error}") from error
+        if isinstance(data, dict) and "assets" in data:
+            key = folder.stem if folder.is_file() else folder.name
+            return data["assets"].get(key, data.get("default"))
+        return data
+    if config.derived_category is None and is_partnet_folder(folder):
+        return partnet_mapping(folder, category)
+    return None
+
+
+def _load_source(folder: Path, category: Category, config: RenderConfig) -> ArticulatedObject:
+    """A source asset loaded and conformed to ``category``'s frame and joint zeros."""
+    from datagen.conventions import conform
+    from datagen.urdf import load_articulated
+
+    obj = load_articulated(folder, mapping=_mapping_for(folder, config, category))
+    return conform(obj, category.up, category.front)
 
 
 def _check_source_asset(folder: Path, category: Category, config: RenderConfig) -> None:
-    from datagen.urdf import load_articulated
-
-    obj = load_articulated(folder, mapping=_mapping_for(folder, config))
-    if len(obj.parts) != len(category.parts):
-        raise ValueError(f"{folder}: expected {len(category.parts)} parts ({', '.join(category.parts)}), "
-                         f"got {len(obj.parts)} ({', '.join(obj.part_names)})")
+    """Refuse, naming the asset and the field, an asset that cannot satisfy ``category``."""
+    obj = _load_source(folder, category, config)
+    if obj.part_names != category.parts:
+        raise ValueError(f"{folder}: expected the parts {', '.join(category.parts)} (in that order), "
+                         f"got {', '.join(obj.part_names)}")
     for spec, joint in zip(category.joints, obj.joints, strict=True):
         if spec.type != joint.type:
             raise ValueError(f"{folder}: joint {joint.name!r} is {joint.type}, category expects {spec.type}")
         if spec.unit == "fraction" and not joint.limited:
             raise ValueError(f"{folder}: joint {joint.name!r} has no limits; its range is a fraction of them")
+        low, high = spec.native_range(joint.lower, joint.upper)
+        if spec.range[0] < spec.range[1] and not low < high:
+            raise ValueError(f"{folder}: joint {joint.name!r} (URDF {joint.source!r}): its limits "
+                             f"[{joint.lower:.6g}, {joint.upper:.6g}] (from the category's zero) leave none of the "
+                             f"category's range {list(spec.range)} {spec.unit}")
 
 
 # ------------------------------------------------------------------ instances
@@ -171,13 +202,13 @@ def instance_object(ref: InstanceRef, config: RenderConfig) -> tuple[Articulated
     from datagen.procedural import build_instance, write_asset
     from datagen.urdf import load_articulated
 
-    category = get_category(ref.category)
+    category = category_of(ref.category, config)
     if ref.source is None:
         spec = build_instance(category.generator, ref.asset_index, config.seed)
         with tempfile.TemporaryDirectory(prefix="datagen-asset-") as tmp:
             obj = load_articulated(write_asset(spec, tmp))
     else:
-        obj = load_articulated(ref.source, mapping=_mapping_for(Path(ref.source), config))
+        obj = _load_source(Path(ref.source), category, config)
     low, high = config.scene.scale_range
     scale = rng_for(config.seed, "scale", ref.category, ref.split, ref.index).uniform(low, high, 3)
     return obj.scaled(scale), scale
@@ -190,13 +221,43 @@ def posed_volume(category: Category, objects: list[ArticulatedObject], config: R
     for obj in objects:
         lo, hi, canonical = joint_ranges(category, obj)
         frame = nocs_frame(obj, canonical, category.up, category.front)
+        if len(lo) > VOLUME_GRID_JOINTS:  # a grid over many joints is too big: bound their reach instead
+            for centre, radius in _reach_balls(obj, lo, hi):
+                c = frame.to_nocs(centre[None])[0]
+                low = np.minimum(low, c - radius / frame.diagonal - pad)
+                high = np.maximum(high, c + radius / frame.diagonal + pad)
+            continue
         grids = [np.linspace(a, b, VOLUME_STEPS) for a, b in zip(lo, hi, strict=True)]
-        for values in itertools.islice(itertools.product(*grids), VOLUME_STEPS ** 3):
+        for values in itertools.product(*grids):
             points = frame.to_nocs(obj.posed_mesh(np.array(values)).vertices)
             low = np.minimum(low, points.min(0) - pad)
             high = np.maximum(high, points.max(0) + pad)
     step = 0.05
     return [(np.floor(low / step - 1e-9) * step).round(4).tolist(), (np.ceil(high / step + 1e-9) * step).round(4).tolist()]
+
+
+def _reach_balls(obj: ArticulatedObject, low: np.ndarray, high: np.ndarray) -> list[tuple[np.ndarray, float]]:
+    """Balls (centre (3,), radius; object frame, metres) that hold every part at every joint value
+    in [low, high]: the base's bounding sphere, and for each moving part a ball about the first
+    joint origin of its chain (fixed in the base) whose radius adds, down the chain, the distance
+    between consecutive joint origins (kept by a revolute parent, stretched by a prismatic
+    parent's travel) and the part's own extent about its joint origin."""
+    base = obj.parts[0].mesh.vertices
+    balls = [((base.min(0) + base.max(0)) / 2, float(np.linalg.norm(base.max(0) - base.min(0)) / 2))]
+    reach: dict[int, tuple[np.ndarray, float]] = {}  # part id -> (chain centre, reach of its joint origin)
+    for k, joint in enumerate(obj.joints):
+        travel = float(max(abs(low[k]), abs(high[k]))) if joint.type == "prismatic" else 0.0
+        if joint.parent == 1:
+            centre, radius = joint.origin, travel
+        else:
+            centre, parent_reach = reach[joint.parent]
+            parent_joint = obj.joints[joint.parent - 2]
+            radius = parent_reach + float(np.linalg.norm(joint.origin - parent_joint.origin)) + travel
+        reach[joint.child] = (centre, radius)
+        vertices = obj.parts[joint.child - 1].mesh.vertices
+        extent = float(np.linalg.norm(vertices - joint.origin, axis=1).max()) if len(vertices) else 0.0
+        balls.append((np.asarray(centre, dtype=np.float64), radius + extent))
+    return balls
 
 
 # ---------------------------------------------------------------------- render
@@ -234,7 +295,7 @@ def render_instance(h5: h5py.File, ref: InstanceRef, config: RenderConfig, volum
     """Render every pose and view of ``ref`` into group ``/<ref.name>`` of ``h5``; returns timings (s)."""
     timings = dict.fromkeys(("asset", "render", "maps", "occupancy", "write"), 0.0)
     t0 = time.perf_counter()
-    category = get_category(ref.category)
+    category = category_of(ref.category, config)
     obj, scale = instance_object(ref, config)
     _, _, canonical = joint_ranges(category, obj)
     frame = nocs_frame(obj, canonical, category.up, category.front)
@@ -253,6 +314,12 @@ def render_instance(h5: h5py.File, ref: InstanceRef, config: RenderConfig, volum
         "joint_types": [j.type for j in obj.joints], "joint_parents": obj.parent_parts,
         "joint_lower": [j.lower for j in obj.joints], "joint_upper": [j.upper for j in obj.joints],
         "joint_canonical": canonical,
+        # Where the asset's limits cut the category's range (a real asset may not open as far).
+        "joint_sample_range": np.array([spec.native_range(j.lower, j.upper) for spec, j in
+                                        zip(category.joints, obj.joints, strict=True)]).reshape(-1, 2),
+        "joint_range_clipped": np.array([spec.clipped(j.lower, j.upper) for spec, j in
+                                         zip(category.joints, obj.joints, strict=True)], dtype=bool),
+        "conversion": json.dumps(obj.metadata.get("conversion", {}), sort_keys=True),
     })
     for part in obj.parts:
         g.create_dataset(f"parts/{part.name}/vertices", data=part.mesh.vertices.astype(np.float32))
@@ -410,7 +477,7 @@ def write_manifest(out: Path, plan: DatasetPlan) -> dict:
         total_views += views
     categories = {}
     for name in config.categories:
-        c = get_category(name)
+        c = category_of(name, config)
         categories[name] = {
             "parts": list(c.parts), "joints": [{"name": j.name, "type": j.type, "parent": j.parent, "child": j.child,
                                                 "unit": j.unit, "range": list(j.range), "canonical": j.canonical}
@@ -418,6 +485,8 @@ def write_manifest(out: Path, plan: DatasetPlan) -> dict:
             "canonical_volume": [[-config.occupancy.padding] * 3, [1 + config.occupancy.padding] * 3],
             "posed_volume": plan.volumes[name],
         }
+        if config.derived_category is not None and config.derived_category.get("name") == name:
+            categories[name]["derived"] = config.derived_category
         splits.setdefault(name, {}).setdefault("train", [])
         splits[name].setdefault("test", [])
     manifest = {

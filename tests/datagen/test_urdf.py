@@ -866,7 +866,7 @@ def mapping_urdf(tmp_path):
         ),
         (
             {"parts": {"base": ["arm"], "body": ["body"]}, "joints": {"j": "shoulder"}},
-            r'parts\["base"\]: the first \(base\) part must list the root link "body"',
+            r'parts\["body"\]: lists the root link "body", which always belongs to the first \(base\) part "base"',
         ),
         (
             {"parts": {"base": ["body"], "arm": ["arm", "body"]}, "joints": {"j": "shoulder"}},
@@ -935,3 +935,14 @@ def test_bad_mapping_dict_and_json(tmp_path):
         AssetError, match=r'robot\.json: parts\["x"\]: link "zzz" is not in the URDF'
     ):
         load_articulated(urdf)
+
+
+def test_mapping_needs_neither_the_root_nor_fixed_links(tmp_path):
+    """The root link and links fixed to a part fold into it without being listed (PartNet-Mobility's
+    empty root link "base" and the README's example mapping)."""
+    urdf = mapping_urdf(tmp_path)
+    obj = load_articulated(urdf, mapping={"parts": {"base": ["arm"], "hand": ["hand"]},
+                                          "joints": {"wrist": "wrist"}})
+    assert obj.parts[0].links == ("body", "arm", "cap") and obj.parts[1].links == ("hand",)
+    bare = load_articulated(urdf, mapping={"parts": {"base": ["cap"], "arm": ["arm"]}, "joints": {"a": "shoulder"}})
+    assert set(bare.parts[0].links) == {"body", "cap"}

@@ -39,7 +39,7 @@ def test_cli_render_writes_a_dataset(box_lid_manifests, tmp_path):
     (["--category", "box_lid", "--resolution", "320by240"], "expected WIDTHxHEIGHT"),
     (["--category", "box_lid", "--shard", "4/4"], "expected 0 <= i < N"),
     (["--recipe", "nonexistent"], "Unknown recipe 'nonexistent'"),
-    ([], "give --category or --recipe"),
+    ([], "give --category, --recipe or --source"),
 ])
 def test_bad_input_exits_2_and_writes_nothing(box_lid_manifests, tmp_path, args, message):
     out = tmp_path / "d"
