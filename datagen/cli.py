@@ -205,6 +205,46 @@ def render(category, recipe, poses, views, train_instances, test_instances, reso
                    f"({len(result.rendered)} rendered, {len(result.skipped)} already complete) in {result.seconds:.1f} s")
 
 
+@main.command("align")
+@click.option("--category", required=True, metavar="NAME", help="The category the assets belong to.")
+@click.option("--source", required=True, type=click.Path(exists=True),
+              help="A .urdf file, an asset folder (e.g. PartNet-Mobility) or a folder of them.")
+@click.option("--mapping", type=click.Path(exists=True, dir_okay=False),
+              help="JSON mapping of parts and joints [default: the PartNet-Mobility table]; its conventions are ignored.")
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("alignment"), show_default=True)
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
+@click.option("--sheet/--no-sheet", default=True, show_default=True,
+              help="Write alignment_sheet.png: every asset, as aligned, at three category articulations.")
+@click.option("--progress/--no-progress", default=True, show_default=True)
+@user_errors
+def align_command(category, source, mapping, out, seed, sheet, progress):
+    """Estimate each source asset's up/front axes and closed limits against the category.
+
+    Tries the 24 axis-aligned orientations and both closed-limit choices per joint,
+    scores each by Chamfer distance of the canonical shape to procedural instances,
+    and writes OUT/alignment.json (a --mapping file for `datagen render`, with each
+    asset's score and margin; low margins flagged) and OUT/alignment_sheet.png.
+
+    \b
+    Examples:
+      datagen align --category laptop --source ~/partnet/laptops --out align/
+      datagen render --category laptop --source ~/partnet/laptops --mapping align/alignment.json
+    """
+    from datagen.align import AlignConfig, align_source
+    from datagen.categories import category_names
+
+    split_names(category, category_names(), "--category")
+    document = align_source(AlignConfig(category, str(Path(source).resolve()), str(out), mapping=mapping, seed=seed,
+                                        sheet=sheet), progress=progress, log=lambda m: click.echo(m, err=True))
+    for name, score in document["scores"].items():
+        entry = document["assets"][name]
+        closed = ", ".join(f"{j}: {v['closed']}" for j, v in entry["joints"].items())
+        flag = "  LOW MARGIN: check the sheet" if score["flagged"] else ""
+        click.echo(f"{name}: up {entry['up']}, front {entry['front']}, closed {closed}; "
+                   f"score {score['score']:.2e}, margin {score['margin']:.1f}x{flag}")
+    click.echo(f"wrote {out / 'alignment.json'} ({len(document['assets'])} aligned, {len(document['broken'])} broken)")
+
+
 # ---------------------------------------------------------------- reading datasets
 def _names_option(ctx, param, value):
     """``a,b`` -> ("a", "b"); None stays None (= all)."""
