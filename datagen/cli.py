@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 from pathlib import Path
 
@@ -133,6 +134,9 @@ def _check_backend_installed(ctx, param, value):
               help="With --source and no --category: the URDF's front (forward) axis.")
 @click.option("--on-broken", type=click.Choice(["stop", "skip"]), default="stop", show_default=True,
               help="What to do with a broken --source asset.")
+@click.option("--limit", "limits", multiple=True, metavar="NAME=VALUE",
+              help="Raise a load limit for source assets (file_bytes, links, visuals, triangles, coordinate; "
+                   "see datagen.urdf.LoadLimits), e.g. --limit triangles=2e7.")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("data"), show_default=True)
 @click.option("--workers", type=click.IntRange(min=1), default=lambda: os.cpu_count() or 1,
               show_default="number of CPUs",
@@ -148,7 +152,7 @@ def _check_backend_installed(ctx, param, value):
 @click.option("--progress/--no-progress", default=True, show_default=True)
 @user_errors
 def render(category, recipe, poses, views, train_instances, test_instances, resolution, seed, renderer, source,
-           mapping, up, front, on_broken, out, workers, backend, address, shard, overwrite, progress):
+           mapping, up, front, on_broken, limits, out, workers, backend, address, shard, overwrite, progress):
     """Render multi-view RGB, depth, masks, NOCS/NAOCS, parts, joints and occupancy into sharded HDF5.
 
     Killed at any point, the same command resumes: complete shards are kept, the
@@ -165,6 +169,41 @@ def render(category, recipe, poses, views, train_instances, test_instances, reso
       datagen render --category all --shard 3/16      # one job of a 16-task array
       datagen render --recipe paper --backend ray --address auto   # on a Ray cluster
     """
+    with _load_limits(limits):
+        _render(category, recipe, poses, views, train_instances, test_instances, resolution, seed, renderer, source,
+                mapping, up, front, on_broken, out, workers, backend, address, shard, overwrite, progress)
+
+
+@contextlib.contextmanager
+def _load_limits(limits):
+    """``--limit NAME=VALUE`` options as ``DATAGEN_LIMITS`` for this process and its workers."""
+    if not limits:
+        yield
+        return
+    from datagen.urdf import LoadLimits
+
+    before = os.environ.get("DATAGEN_LIMITS")
+    os.environ["DATAGEN_LIMITS"] = ",".join(filter(None, [before, *limits]))
+    try:
+        LoadLimits.from_environment()
+    except ValueError as error:
+        _restore("DATAGEN_LIMITS", before)
+        raise click.BadParameter(str(error).removeprefix("DATAGEN_LIMITS: "), param_hint="--limit") from None
+    try:
+        yield
+    finally:
+        _restore("DATAGEN_LIMITS", before)
+
+
+def _restore(name: str, value: str | None) -> None:
+    if value is None:
+        os.environ.pop(name, None)
+    else:
+        os.environ[name] = value
+
+
+def _render(category, recipe, poses, views, train_instances, test_instances, resolution, seed, renderer, source,
+            mapping, up, front, on_broken, out, workers, backend, address, shard, overwrite, progress):
     from datagen.categories import category_names
     from datagen.config import RenderConfig, load_recipe
     from datagen.render.job import run

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import functools
+import os
+import sys
 
 import click
 
@@ -31,6 +33,13 @@ def user_errors(fn):
         except (ValueError, FileNotFoundError, PermissionError) as error:
             raise InputError(_first_line(error)) from error
         except OSError as error:
+            if getattr(error, "poisoned", False):
+                # HDF5 ran out of space in this process: its exit handler would then crash the
+                # interpreter (exit 139), so say it and leave without running it.
+                click.echo(f"Error: {_first_line(error)}", err=True)
+                sys.stdout.flush()
+                sys.stderr.flush()
+                os._exit(1)
             raise click.ClickException(_first_line(error)) from error
 
     return wrapper

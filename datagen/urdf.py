@@ -34,8 +34,10 @@ import heapq
 import io
 import json
 import math
+import os
+import stat
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
@@ -75,6 +77,51 @@ CYLINDER_SECTIONS = 32
 SPHERE_SUBDIVISIONS = 3
 #: Longest list of names quoted in one error message before it is cut short.
 MAX_NAMES_IN_MESSAGE = 12
+#: Mesh ``scale=`` factors outside [1 / MAX_SCALE, MAX_SCALE] are refused (a 1e-300 or 1e300
+#: scale is a broken asset, and its geometry overflows or vanishes downstream).
+MAX_SCALE = 1e6
+#: Revolute and prismatic limits beyond this (radians / metres) are refused: no object turns
+#: more than a few times, and a limit of -1e308 turns sines and cosines into noise.
+MAX_LIMIT = 1e4
+
+
+@dataclass(frozen=True)
+class LoadLimits:
+    """What one asset may hold; beyond a limit it is refused with the limit named (a hostile or
+    broken file must not hang or exhaust a worker). Raise them with the environment variable
+    ``DATAGEN_LIMITS`` (for example ``DATAGEN_LIMITS="triangles=2e7,links=5000"``), which
+    ``datagen render --limit NAME=VALUE`` sets for its workers.
+
+    file_bytes: one URDF, COLLADA or mesh file. links, visuals: per URDF. triangles: all parts
+    together. coordinate: largest |vertex coordinate| in metres after scaling and placement.
+    """
+
+    file_bytes: int = 512 << 20
+    links: int = 2000
+    visuals: int = 20000
+    triangles: int = 10_000_000
+    coordinate: float = 1e4
+
+    @classmethod
+    def from_environment(cls) -> LoadLimits:
+        text = os.environ.get("DATAGEN_LIMITS", "").strip()
+        if not text:
+            return cls()
+        values = {}
+        names = [f.name for f in fields(cls)]
+        for item in text.split(","):
+            key, _, value = item.partition("=")
+            key = key.strip()
+            if key not in names:
+                raise AssetError(f'DATAGEN_LIMITS: unknown limit "{key}"; valid limits are {", ".join(names)}')
+            try:
+                number = float(value)
+            except ValueError:
+                raise AssetError(f'DATAGEN_LIMITS: {key}: expected a number, got "{value}"') from None
+            if not number > 0:
+                raise AssetError(f"DATAGEN_LIMITS: {key}: expected a positive number, got {value}")
+            values[key] = number if key == "coordinate" else int(number)
+        return cls(**values)
 
 #: Byte patterns that mark a DTD, in the encodings XML parsers auto-detect
 #: (ASCII-compatible, UTF-16 and UTF-32 of both byte orders). Anything else is
@@ -95,7 +142,7 @@ class AssetError(ValueError):
 
 # --------------------------------------------------------------------------- public API
 def load_articulated(
-    path: str | Path, mapping: Mapping | str | Path | None = None
+    path: str | Path, mapping: Mapping | str | Path | None = None, mapping_label: str | None = None
 ) -> ArticulatedObject:
     """Load a URDF asset as an :class:`ArticulatedObject` (object frame, zero configuration).
 
@@ -106,10 +153,12 @@ def load_articulated(
         beside the URDF when it has "parts" and "joints" keys, else one part per
         movable joint (see the module docstring).
 
+    mapping_label: how errors name a mapping given as a dict (e.g. "map.json (asset 10211)").
+
     Raises :class:`AssetError` for any invalid input.
     """
     urdf_path = _find_urdf(Path(path))
-    mapping_data, mapping_label = _load_mapping(mapping, urdf_path)
+    mapping_data, mapping_label = _load_mapping(mapping, urdf_path, mapping_label)
     root = _parse_xml(_read_bytes(urdf_path, "URDF"), str(urdf_path))
     if root.tag != "robot":
         raise AssetError(
@@ -129,12 +178,27 @@ def load_articulated(
         plan = _mapped_parts(mapping_data, mapping_label, root_link, order, links, joints)
 
     link_frames = _zero_frames(root_link, order, plan.frozen)
-    parts = []
+    limits = LoadLimits.from_environment()
+    parts, triangles = [], 0
     for index, (name, part_links) in enumerate(plan.parts):
         chunks = []
         for link in part_links:
-            chunks += _link_geometry(links[link], urdf_path, link_frames[link])
+            for vertices, faces in _link_geometry(links[link], urdf_path, link_frames[link]):
+                triangles += len(faces)
+                if triangles > limits.triangles:
+                    raise AssetError(f"{urdf_path}: more than {limits.triangles} triangles (at link \"{link}\"); "
+                                     "raise the limit with DATAGEN_LIMITS=triangles=N")
+                reach = float(np.abs(vertices).max()) if len(vertices) else 0.0
+                if not reach <= limits.coordinate:
+                    raise AssetError(f'{urdf_path}: link "{link}": vertex coordinates reach {reach:.3g} m, beyond '
+                                     f"+-{limits.coordinate:g} m (scale or placement broken?; raise the limit with "
+                                     "DATAGEN_LIMITS=coordinate=X)")
+                chunks.append((vertices, faces))
         parts.append(Part(name, BASE_PART_ID + index, _merge(chunks), tuple(part_links)))
+    for part in parts:
+        if len(part.mesh.faces) and not part.mesh.area > 0:
+            raise AssetError(f"{urdf_path}: part \"{part.name}\" (links {', '.join(part.links)}): every triangle "
+                             "is degenerate (area 0); expected a surface")
 
     object_joints = []
     for name, urdf_joint, parent_part, child_part in plan.joints:
@@ -219,7 +283,17 @@ def _find_urdf(path: Path) -> Path:
 
 
 def _read_bytes(path: Path, what: str, where: str | None = None) -> bytes:
+    """The bytes of a regular file (a FIFO or device would block or never end) within the size
+    limit (:class:`LoadLimits`)."""
+    label = f"{where}: {what} file {path}" if where else f"{path}: {what} file"
     try:
+        info = path.stat()
+        if not stat.S_ISREG(info.st_mode):
+            raise AssetError(f"{label}: expected a regular file, got a {_file_kind(info.st_mode)}")
+        limit = LoadLimits.from_environment().file_bytes
+        if info.st_size > limit:
+            raise AssetError(f"{label}: {info.st_size} bytes exceeds the limit of {limit} bytes "
+                             "(raise it with DATAGEN_LIMITS=file_bytes=N)")
         return path.read_bytes()
     except OSError as exc:
         prefix = (
@@ -363,9 +437,26 @@ class _UrdfJoint:
     element: etree._Element = field(repr=False)
 
 
+def _file_kind(mode: int) -> str:
+    for test, name in ((stat.S_ISDIR, "folder"), (stat.S_ISFIFO, "FIFO (named pipe)"), (stat.S_ISSOCK, "socket"),
+                       (stat.S_ISCHR, "character device"), (stat.S_ISBLK, "block device")):
+        if test(mode):
+            return name
+    return "special file"
+
+
 def _parse_links(root: etree._Element, file: Path) -> dict[str, etree._Element]:
+    limits = LoadLimits.from_environment()
+    elements = root.findall("link")
+    if len(elements) > limits.links:
+        raise AssetError(f"{file}: {len(elements)} links exceed the limit of {limits.links} "
+                         "(raise it with DATAGEN_LIMITS=links=N)")
+    visuals = len(root.findall("link/visual"))
+    if visuals > limits.visuals:
+        raise AssetError(f"{file}: {visuals} <visual> elements exceed the limit of {limits.visuals} "
+                         "(raise it with DATAGEN_LIMITS=visuals=N)")
     links: dict[str, etree._Element] = {}
-    for element in root.findall("link"):
+    for element in elements:
         name = element.get("name")
         if not name:
             raise AssetError(f"{_at(file, element)}: needs name=, got none")
@@ -398,8 +489,9 @@ def _link_geometry(
         where = _at(file, link, visual, shape)
         if shape.tag == "mesh":
             scale = _floats(shape, "scale", (1, 3), (1.0, 1.0, 1.0), where)
-            if np.any(scale == 0):
-                raise AssetError(f'{where}: expected nonzero scale=, got "{shape.get("scale")}"')
+            if np.any(scale == 0) or np.any(np.abs(scale) > MAX_SCALE) or np.any(np.abs(scale) < 1 / MAX_SCALE):
+                raise AssetError(f"{where}: expected scale= factors of magnitude within [{1 / MAX_SCALE:g}, "
+                                 f'{MAX_SCALE:g}], got "{shape.get("scale")}"')
             vertices, faces = _mesh_file(shape, file, where)
             local[:3, :3] = np.diag(np.broadcast_to(scale, 3))
         elif shape.tag == "box":
@@ -570,6 +662,8 @@ def _parse_joints(
         axis_element = element.find("axis")
         axis_where = _at(file, element, axis_element) if axis_element is not None else where
         axis = _floats(axis_element, "xyz", 3, (1.0, 0.0, 0.0), axis_where)
+        if kind != "fixed" and np.any(axis != 0):
+            axis = axis / np.abs(axis).max()  # an axis of 1e308 would overflow its norm
         norm = float(np.linalg.norm(axis))
         if kind != "fixed":
             if norm == 0.0:
@@ -594,6 +688,10 @@ def _parse_joints(
             if lower > upper:
                 raise AssetError(
                     f"{limit_where}: expected lower <= upper, got lower={lower} > upper={upper}"
+                )
+            if max(abs(lower), abs(upper)) > MAX_LIMIT:
+                raise AssetError(
+                    f"{limit_where}: expected limits within +-{MAX_LIMIT:g}, got lower={lower}, upper={upper}"
                 )
 
         joints[name] = _UrdfJoint(
@@ -696,7 +794,7 @@ def _auto_parts(root: str, order: list[_UrdfJoint]) -> _PartPlan:
     return _PartPlan(parts, plan_joints, {})
 
 
-def _load_mapping(mapping, urdf_path: Path) -> tuple[dict | None, str | None]:
+def _load_mapping(mapping, urdf_path: Path, dict_label: str | None = None) -> tuple[dict | None, str | None]:
     """The mapping dict and a label naming where it came from (for messages and metadata)."""
     if mapping is None:
         beside = urdf_path.with_suffix(".json")
@@ -710,7 +808,7 @@ def _load_mapping(mapping, urdf_path: Path) -> tuple[dict | None, str | None]:
         label = str(mapping)
         mapping = _read_json(Path(mapping))
     elif isinstance(mapping, Mapping):
-        label = "mapping dict"
+        label = dict_label or f"mapping dict for {urdf_path}"
     else:
         raise AssetError(
             f"mapping: expected a dict or a JSON file path, got {type(mapping).__name__}"

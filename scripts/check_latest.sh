@@ -7,8 +7,8 @@
 #   bash scripts/check_latest.sh            # check, and update the lock when green
 #   KEEP_LOCK=1 bash scripts/check_latest.sh  # check only
 #
-# torch stays at the lock's CPU build (TORCH_VERSION=X.Y.Z to try another): CPU wheels live on
-# PyTorch's own index, and a newer one must be fetched there or put on the find-links path first.
+# torch stays at the CPU build pinned in scripts/torch-cpu.txt (edit it to try another): CPU
+# wheels live on PyTorch's own index, and a newer one must be reachable there or on find-links.
 # Runs the full suite (about 10 minutes on 2 cores); the throwaway venv is removed afterwards.
 set -euo pipefail
 cd "$(dirname "$0")/.."

@@ -9,6 +9,7 @@ renamed when complete; a rerun skips complete shards; the manifest comes last.
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import json
 import os
@@ -50,6 +51,73 @@ VOLUME_GRID_JOINTS = 3
 RUN_RECORD = ".datagen/run.json"
 #: Free space below which a failed write is reported as a full disk.
 DISK_FULL_BYTES = 16 << 20
+#: A shard is not started unless the disk has this many times its estimated size free: HDF5
+#: cannot recover from running out of space mid-write (its own exit handler then crashes the
+#: process), so the check comes first.
+DISK_HEADROOM = 1.25
+#: Bytes per image pixel of the stored views before compression (rgb 3, depth 4, mask 1, part
+#: ids 1, NOCS 6, NAOCS 6) and the fraction lzf keeps, with a margin (measured with lzf: 0.19 to
+#: 0.23 of the raw size for ovens at 320x240 and laptops at 160x120, occupancy included).
+RAW_BYTES_PER_PIXEL, COMPRESSED_FRACTION = 21, 0.3
+
+
+class DiskFullError(OSError):
+    """The output disk cannot hold the next shard (one line: free and needed bytes)."""
+
+    def __init__(self, where: Path, free: int, needed: int, poisoned: bool = False):
+        super().__init__(28, f"the disk is full: {free} bytes free at {where}, needed about {needed}")
+        self.where, self.free, self.needed = where, free, needed
+        #: True when HDF5 itself ran out of space in this process (its state is then unusable).
+        self.poisoned = poisoned
+
+    def __reduce__(self):  # cross process boundaries with its fields (OSError pickles (errno, text))
+        return DiskFullError, (self.where, self.free, self.needed, self.poisoned)
+
+    def __str__(self) -> str:
+        return self.strerror
+
+
+def estimate_shard_bytes(shard: ShardPlan, config: RenderConfig) -> int:
+    """About how many bytes ``shard`` takes on disk (views, occupancy, part meshes)."""
+    occ = config.occupancy
+    views = len(shard.instances) * config.poses * config.views
+    image = views * config.width * config.height * RAW_BYTES_PER_PIXEL
+    samples = len(shard.instances) * (config.poses + 1) * ((occ.near + occ.uniform) * 7 + occ.surface * 12)
+    return int((image + samples) * COMPRESSED_FRACTION) + (1 << 20)
+
+
+@contextlib.contextmanager
+def _quiet_hdf5_after_disk_full():
+    """Drop what h5py prints after HDF5 ran out of space: every object it still holds then fails
+    to close when freed, and Cython prints each failure (through ``sys.excepthook``, then
+    ``sys.unraisablehook``). The write error itself is raised and reported once; anything else
+    still reaches the previous hooks. The filters stay once the disk was full (HDF5's leftovers
+    are freed later, up to the process's end)."""
+    previous_except, previous_unraisable = sys.excepthook, sys.unraisablehook
+
+    def except_hook(kind, value, traceback):
+        if not (kind is RuntimeError and _is_disk_full(value)):
+            previous_except(kind, value, traceback)
+
+    def unraisable_hook(unraisable):
+        if not ("h5py" in repr(getattr(unraisable, "object", "")) and _is_disk_full(unraisable.exc_value)):
+            previous_unraisable(unraisable)
+
+    sys.excepthook, sys.unraisablehook = except_hook, unraisable_hook
+    full = False
+    try:
+        yield
+    except (OSError, RuntimeError) as error:
+        full = _is_disk_full(error)
+        raise
+    finally:
+        if not full:
+            sys.excepthook, sys.unraisablehook = previous_except, previous_unraisable
+
+
+def _is_disk_full(error: BaseException) -> bool:
+    text = str(error)
+    return getattr(error, "errno", None) == 28 or "errno = 28" in text or "No space left" in text
 
 
 # ---------------------------------------------------------------------------- plan
@@ -151,8 +219,14 @@ def plan_dataset(config: RenderConfig, on_broken: str = "stop", log: Callable[[s
 def _mapping_for(folder: Path, config: RenderConfig, category: Category):
     """The mapping of source asset ``folder``: ``--mapping`` (whole source, or per asset under
     "assets"), else the PartNet-Mobility table for such a folder, else None (the loader's default)."""
-    from datagen.sources import is_partnet_folder, partnet_mapping
+    return _mapping_and_label(folder, config, category)[0]
 
+
+def _mapping_and_label(folder: Path, config: RenderConfig, category: Category) -> tuple[dict | None, str | None]:
+    """(mapping, how errors name it: the file and the asset) of source asset ``folder``."""
+    from datagen.sources import PARTNET_TABLE, is_partnet_folder, partnet_mapping
+
+    name = folder.stem if folder.is_file() else folder.name
     if config.mapping is not None:
         from datagen.urdf import AssetError
 
@@ -160,13 +234,16 @@ def _mapping_for(folder: Path, config: RenderConfig, category: Category):
             data = json.loads(Path(config.mapping).read_text())
         except (OSError, json.JSONDecodeError) as error:
             raise AssetError(f"--mapping {config.mapping}: expected a readable JSON file: {error}") from error
+        label = f"{config.mapping} (asset {name})"
         if isinstance(data, dict) and "assets" in data:
-            key = folder.stem if folder.is_file() else folder.name
-            return data["assets"].get(key, data.get("default"))
-        return data
+            entry = data["assets"].get(name, data.get("default"))
+            if entry is None:
+                raise AssetError(f'{config.mapping}: "assets" has no entry "{name}" and there is no "default"')
+            return entry, f"{config.mapping} assets[\"{name}\"]"
+        return data, label
     if config.derived_category is None and is_partnet_folder(folder):
-        return partnet_mapping(folder, category)
-    return None
+        return partnet_mapping(folder, category), f"manifests/{PARTNET_TABLE} for {folder}"
+    return None, None
 
 
 def _load_source(folder: Path, category: Category, config: RenderConfig) -> ArticulatedObject:
@@ -174,14 +251,15 @@ def _load_source(folder: Path, category: Category, config: RenderConfig) -> Arti
     from datagen.conventions import conform
     from datagen.urdf import load_articulated
 
-    obj = load_articulated(folder, mapping=_mapping_for(folder, config, category))
+    mapping, label = _mapping_and_label(folder, config, category)
+    obj = load_articulated(folder, mapping=mapping, mapping_label=label)
     return conform(obj, category.up, category.front)
 
 
 def _check_source_asset(folder: Path, category: Category, config: RenderConfig) -> None:
     """Refuse, naming the asset and the field, an asset that cannot satisfy ``category``."""
     obj = _load_source(folder, category, config)
-    if obj.part_names != category.parts:
+    if config.derived_category is None and obj.part_names != category.parts:
         raise ValueError(f"{folder}: expected the parts {', '.join(category.parts)} (in that order), "
                          f"got {', '.join(obj.part_names)}")
     for spec, joint in zip(category.joints, obj.joints, strict=True):
@@ -194,6 +272,10 @@ def _check_source_asset(folder: Path, category: Category, config: RenderConfig) 
             raise ValueError(f"{folder}: joint {joint.name!r} (URDF {joint.source!r}): its limits "
                              f"[{joint.lower:.6g}, {joint.upper:.6g}] (from the category's zero) leave none of the "
                              f"category's range {list(spec.range)} {spec.unit}")
+    for part in obj.parts if config.derived_category is None else ():
+        if not part.mesh.area > 0:
+            raise ValueError(f"{folder}: part {part.name!r} (links {', '.join(part.links) or 'none'}) has no surface; "
+                             "every part of the category must be visible")
 
 
 # ------------------------------------------------------------------ instances
@@ -436,8 +518,12 @@ def write_shard(shard: ShardPlan, config: RenderConfig, out: Path, volume, on_vi
         stale.unlink(missing_ok=True)
     partial = final.with_name(f"{final.name}.partial-{os.getpid()}")
     timings: dict[str, float] = {}
+    needed = estimate_shard_bytes(shard, config)
+    free = shutil.disk_usage(final.parent).free
+    if free < DISK_HEADROOM * needed:
+        raise DiskFullError(final.parent, free, int(DISK_HEADROOM * needed))
     try:
-        with h5py.File(partial, "w", libver="latest") as h5:
+        with _quiet_hdf5_after_disk_full(), h5py.File(partial, "w", libver="latest") as h5:
             h5.attrs.update({"format_version": FORMAT_VERSION, "category": shard.category, "split": shard.split,
                              "shard_index": shard.index, "config_hash": config.hash, "complete": False,
                              "instances": [r.name for r in shard.instances]})
@@ -448,11 +534,14 @@ def write_shard(shard: ShardPlan, config: RenderConfig, out: Path, volume, on_vi
         with open(partial, "rb") as f:
             os.fsync(f.fileno())
         os.replace(partial, final)
-    except OSError as error:
+    except (OSError, RuntimeError) as error:  # h5py reports some failed writes as RuntimeError
+        free = shutil.disk_usage(final.parent).free  # before the partial file is removed
         partial.unlink(missing_ok=True)
-        free = shutil.disk_usage(final.parent).free
-        reason = f"the disk is full ({free} bytes free)" if free < DISK_FULL_BYTES else (error.strerror or error)
-        raise OSError(f"writing shard {final}: {reason}") from error
+        if _is_disk_full(error) or free < DISK_FULL_BYTES:
+            raise DiskFullError(final.parent, free, needed, poisoned=True) from error
+        if isinstance(error, RuntimeError):
+            raise
+        raise OSError(f"writing shard {final}: {error.strerror or error}") from error
     finally:
         partial.unlink(missing_ok=True)
     return timings
@@ -520,8 +609,15 @@ def _generator_text() -> str:
 
 def _atomic_write(path: Path, text: str) -> None:
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    tmp.write_text(text)
-    os.replace(tmp, path)
+    try:
+        tmp.write_text(text)
+        os.replace(tmp, path)
+    except OSError as error:
+        free = shutil.disk_usage(path.parent).free
+        tmp.unlink(missing_ok=True)
+        if _is_disk_full(error):
+            raise DiskFullError(path.parent, free, len(text.encode())) from error
+        raise
 
 
 # ------------------------------------------------------------------------- run
@@ -563,6 +659,25 @@ def _init_worker(queue) -> None:
 
 def _worker(shard: ShardPlan, config: RenderConfig, out: str, volume) -> dict:
     return write_shard(shard, config, Path(out), volume, on_views=lambda n: _QUEUE.put(n))
+
+
+def _result(future, shard: ShardPlan, out: Path, config: RenderConfig) -> dict:
+    """A worker's timings; a worker that died (a crash, the kernel's OOM killer, HDF5 after a
+    full disk) becomes one clear error instead of a BrokenProcessPool traceback."""
+    from concurrent.futures.process import BrokenProcessPool
+
+    try:
+        result = future.result()
+    except DiskFullError as error:
+        raise DiskFullError(out, shutil.disk_usage(out).free, estimate_shard_bytes(shard, config)) from error
+    except BrokenProcessPool as error:
+        free = shutil.disk_usage(out).free
+        needed = estimate_shard_bytes(shard, config)
+        if free < DISK_HEADROOM * needed:
+            raise DiskFullError(out, free, needed) from error
+        raise RuntimeError(f"a worker process died while rendering {shard.relpath} (killed or crashed; "
+                           "finished shards are kept: run the same command again to resume)") from error
+    return result
 
 
 @dataclass
@@ -621,14 +736,14 @@ def run(config: RenderConfig, out: str | Path, workers: int = 1, shard: tuple[in
                 queue = manager.Queue()
                 with ProcessPoolExecutor(min(workers, len(todo)), mp_context=ctx, initializer=_init_worker,
                                          initargs=(queue,)) as pool:
-                    futures = {pool.submit(_worker, s, config, str(out), plan.volumes[s.category]) for s in todo}
-                    pending = futures
+                    futures = {pool.submit(_worker, s, config, str(out), plan.volumes[s.category]): s for s in todo}
+                    pending = set(futures)
                     while pending:
                         done, pending = wait(pending, timeout=0.2)
                         while not queue.empty():
                             bar.update(queue.get())
                         for future in done:
-                            add(future.result())
+                            add(_result(future, futures[future], out, config))
                     while not queue.empty():
                         bar.update(queue.get())
     complete = all(shard_complete(out / s.relpath, config.hash) for s in plan.shards)

@@ -569,7 +569,7 @@ def test_explicit_mapping_overrides_json_beside_urdf(tmp_path):
         mapping={"parts": {"all": ["base"], "screen": ["lid"]}, "joints": {"open": "hinge"}},
     )
     assert obj.part_names == ("all", "screen") and obj.joint_names == ("open",)
-    assert obj.metadata["category"] is None and obj.metadata["mapping"] == "mapping dict"
+    assert obj.metadata["category"] is None and obj.metadata["mapping"].startswith("mapping dict for ")
 
 
 def test_json_beside_urdf_without_mapping_keys_is_ignored(tmp_path):
@@ -713,7 +713,7 @@ GOOD_LINKS = (link("a", visual('<box size="1 1 1"/>')), link("b", visual('<box s
         ),
         (
             robot(link("a", visual(mesh("m.obj", scale=(1, 0, 1))))),
-            r'expected nonzero scale=, got "1 0 1"',
+            r'expected scale= factors of magnitude within \[1e-06, 1e\+06\], got "1 0 1"',
         ),
         (robot(link("a", visual("<mesh/>"))), "<mesh>: needs filename=, got none"),
         (
@@ -785,7 +785,7 @@ def test_mesh_path_escaping_the_asset_folder(tmp_path, filename, make):
             b"<COLLADA><nonsense/></COLLADA>",
             r"cannot parse mesh file .*garbage\.dae",
         ),
-        ("folder.obj", None, r"cannot read mesh file .*folder\.obj"),
+        ("folder.obj", None, r"mesh file .*folder\.obj: expected a regular file, got a folder"),
     ],
 )
 def test_unreadable_or_empty_mesh(tmp_path, name, content, match):
@@ -918,7 +918,7 @@ def test_bad_mapping_file(tmp_path, mapping, match):
 def test_bad_mapping_dict_and_json(tmp_path):
     urdf = mapping_urdf(tmp_path)
     with pytest.raises(
-        AssetError, match=r'mapping dict: parts\["base"\]: link "ghost" is not in the URDF'
+        AssetError, match=r'mapping dict for .*robot\.urdf: parts\["base"\]: link "ghost" is not in the URDF'
     ):
         load_articulated(urdf, mapping={"parts": {"base": ["ghost"]}, "joints": {}})
     (tmp_path / "broken.json").write_text("{not json")

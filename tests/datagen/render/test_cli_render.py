@@ -140,7 +140,7 @@ def test_full_disk_is_a_clean_error_and_no_shard_is_claimed(box_lid_manifests, t
                       "--test-instances", "1", "--resolution", "160x120", "--no-progress", "--workers", "1",
                       "--out", str(out)])
     assert result.exit_code == 1, result.output
-    assert "writing shard" in result.output and "the disk is full" in result.output
+    assert "the disk is full: " in result.output and "needed about" in result.output
     assert "Traceback" not in result.output
     assert not (out / "manifest.json").exists()
     assert not list(out.rglob("*.partial-*"))
