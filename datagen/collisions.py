@@ -4,7 +4,7 @@ Used to reject joint samples where parts pass through each other (two folded
 eyeglasses temples crossing, a drawer inside a door). Each part carries a fixed
 set of surface probe points; for a configuration, the probes of every part are
 moved into every other part's zero-configuration frame and tested for being
-inside it (embree ray parity on the watertight part, winding number otherwise),
+inside it (:func:`datagen.occupancy.prepare_inside`, prepared once per part),
 so no mesh is copied or re-posed. Contact that already exists in the reference
 configuration (real assets often touch or overlap slightly at rest) is allowed.
 """
@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from datagen.articulated import ArticulatedObject
-from datagen.occupancy import inside_parts, sample_surface
+from datagen.occupancy import prepare_inside, sample_surface
 
 #: Surface probes per part: resolves overlaps of ~1% of a part's area.
 PROBES_PER_PART = 300
@@ -30,6 +30,7 @@ class CollisionProbe:
         self.obj = obj
         self.probes = [sample_surface(p.mesh, probes_per_part, rng)[0] if len(p.mesh.faces) else np.zeros((0, 3))
                        for p in obj.parts]
+        self.inside = [prepare_inside(p.mesh) for p in obj.parts]  # once per part, zero-configuration frame
         self.baseline = self.penetration(reference)
 
     def penetration(self, values) -> np.ndarray:
@@ -46,7 +47,7 @@ class CollisionProbe:
                 if i == j:
                     continue
                 local = posed @ inverse[j][:3, :3].T + inverse[j][:3, 3]
-                result[i, j] = inside_parts([self.obj.parts[j].mesh], local).mean()
+                result[i, j] = self.inside[j](local).mean()
         return result
 
     def collides(self, values) -> bool:

@@ -32,7 +32,7 @@ from datagen.collisions import CollisionProbe
 from datagen.config import FORMAT_VERSION, GEOMETRY_VERSION, RenderConfig
 from datagen.frames import joint_labels, nocs_frame, part_motions
 from datagen.nocs import nocs_maps
-from datagen.occupancy import occupancy_samples
+from datagen.occupancy import OccupancyShape
 from datagen.render.backends import check_backend, render_on_ray
 from datagen.render.scene import apply_gamma, joint_ranges, sample_pose, sample_view
 from datagen.seeding import derive_seed, rng_for
@@ -261,9 +261,10 @@ def render_instance(h5: h5py.File, ref: InstanceRef, config: RenderConfig, volum
     occ = config.occupancy
     pad = occ.padding
     t0 = time.perf_counter()
-    canonical_parts = [m.apply_transform(frame.matrix) for m in obj.posed_part_meshes(canonical)]
-    samples = occupancy_samples(canonical_parts, (np.full(3, -pad), np.full(3, 1 + pad)), occ.near, occ.uniform,
-                                occ.surface, (occ.sigma_far, occ.sigma_near), rng_for(*seed_keys, "occupancy"))
+    occupancy_shape = OccupancyShape([p.mesh for p in obj.parts])  # prepared once, in the parts' frames
+    samples = occupancy_shape.samples(frame.matrix @ obj.part_transforms(canonical),
+                                      (np.full(3, -pad), np.full(3, 1 + pad)), occ.near, occ.uniform, occ.surface,
+                                      (occ.sigma_far, occ.sigma_near), rng_for(*seed_keys, "occupancy"))
     timings["occupancy"] += time.perf_counter() - t0
     _write_occupancy(g, "canonical", samples)
 
@@ -296,9 +297,9 @@ def render_instance(h5: h5py.File, ref: InstanceRef, config: RenderConfig, volum
         labels = joint_labels(obj, pose.values, canonical, frame)
         naocs_from_nocs = np.concatenate([np.eye(4)[None], np.linalg.inv(part_motions(labels, P))])
         t0 = time.perf_counter()
-        posed_parts = [m.apply_transform(frame.matrix) for m in obj.posed_part_meshes(pose.values)]
-        posed = occupancy_samples(posed_parts, volume, occ.near, occ.uniform, occ.surface,
-                                  (occ.sigma_far, occ.sigma_near), rng_for(*seed_keys, "occupancy", t))
+        posed = occupancy_shape.samples(frame.matrix @ obj.part_transforms(pose.values), volume, occ.near,
+                                        occ.uniform, occ.surface, (occ.sigma_far, occ.sigma_near),
+                                        rng_for(*seed_keys, "occupancy", t))
         timings["occupancy"] += time.perf_counter() - t0
         t0 = time.perf_counter()
         p = g["poses"]

@@ -1,8 +1,16 @@
+import igl
 import numpy as np
 import pytest
 import trimesh
 
-from datagen.occupancy import inside, inside_parts, occupancy_samples, sample_surface
+from datagen.occupancy import (
+    OccupancyShape,
+    inside,
+    inside_parts,
+    occupancy_samples,
+    prepare_inside,
+    sample_surface,
+)
 
 
 def _open_box():
@@ -59,3 +67,197 @@ def test_samples_follow_the_requested_mix():
 def test_bad_points_shape():
     with pytest.raises(ValueError, match=r"shape \(N, 3\), got \(2, 2\)"):
         inside(trimesh.creation.box(), np.zeros((2, 2)))
+
+
+# ------------------------------------------------------------------ soups (real-asset-like parts)
+HALF = np.array([0.4, 0.1, 0.25])  # half extents of the analytic box the soups are made of
+BAND = 0.01                         # labels are compared away from this band around the surface
+AGREEMENT = 0.99
+
+
+def _grid_box(half, n: int, center=(0.0, 0.0, 0.0), other_diagonal: bool = False):
+    """A closed, outward box of n x n quads per side, each quad split along one diagonal or the other;
+    returns vertices (V, 3) and faces (F, 3) with vertices repeated per side (merging joins them)."""
+    vertices, faces = [], []
+    s = np.linspace(-1.0, 1.0, n + 1)
+    for axis in range(3):
+        u, v = [a for a in range(3) if a != axis]
+        for sign in (-1.0, 1.0):
+            p = np.zeros((n + 1, n + 1, 3))
+            p[..., axis], p[..., u], p[..., v] = sign, *np.meshgrid(s, s, indexing="ij")
+            idx = np.arange((n + 1) ** 2).reshape(n + 1, n + 1) + sum(len(x) for x in vertices)
+            a, b, c, d = idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:], idx[:-1, 1:]
+            split = ((a, b, d), (b, c, d)) if other_diagonal else ((a, b, c), (a, c, d))
+            tri = np.concatenate([np.stack(t, -1).reshape(-1, 3) for t in split])
+            if np.cross(np.eye(3)[u], np.eye(3)[v])[axis] * sign < 0:
+                tri = tri[:, ::-1]
+            vertices.append(p.reshape(-1, 3) * half + center)
+            faces.append(tri)
+    return np.concatenate(vertices), np.concatenate(faces)
+
+
+def _in_box(points, half, center=(0.0, 0.0, 0.0)):
+    """(inside, clear): analytic inside test and points farther than BAND from the box surface."""
+    d = np.abs(points - center) - half
+    return np.all(d < 0, axis=1), np.abs(d).min(axis=1) > BAND
+
+
+def _agreement(mesh, points, truth, clear):
+    """The lower of the agreement on inside and on outside points clear of the surface band."""
+    labels = inside_parts([mesh], points)
+    assert np.array_equal(inside(mesh, points), labels)
+    return min(np.mean(labels[clear & truth]), np.mean(~labels[clear & ~truth]))
+
+
+@pytest.fixture
+def query():
+    points = np.random.default_rng(10).uniform(-0.6, 0.6, (20000, 3))
+    return (points, *_in_box(points, HALF))
+
+
+def test_the_box_itself_uses_ray_parity(query):
+    vertices, faces = _grid_box(HALF, 6)
+    mesh = trimesh.Trimesh(vertices, faces)  # processed: merged into one closed surface
+    assert prepare_inside(mesh).method == "parity"
+    assert _agreement(mesh, *query) == 1.0
+
+
+def test_double_sided_faces(query):
+    vertices, faces = _grid_box(HALF, 6)
+    mesh = trimesh.Trimesh(vertices, np.concatenate([faces, faces[:, ::-1]]), process=False)
+    # the raw winding number cancels to 0: the failure seen on real laptops
+    raw = igl.fast_winding_number(mesh.vertices, mesh.faces.astype(np.int64), query[0])
+    assert np.abs(raw).max() < 0.01  # (igl's far field is approximate)
+    assert prepare_inside(mesh).method == "winding"
+    assert _agreement(mesh, *query) >= AGREEMENT
+
+
+def test_double_sided_with_another_triangulation_behind(query):
+    front, faces = _grid_box(HALF, 6)
+    back, back_faces = _grid_box(HALF, 6, other_diagonal=True)
+    mesh = trimesh.Trimesh(np.concatenate([front, back]), np.concatenate([faces, back_faces[:, ::-1] + len(front)]),
+                           process=False)
+    assert _agreement(mesh, *query) >= AGREEMENT
+
+
+def test_randomly_flipped_faces(query):
+    vertices, faces = _grid_box(HALF, 6)
+    flip = np.random.default_rng(11).random(len(faces)) < 0.5
+    faces[flip] = faces[flip][:, ::-1]
+    assert _agreement(trimesh.Trimesh(vertices, faces, process=False), *query) >= AGREEMENT
+
+
+def test_small_gaps(query):
+    vertices, faces = _grid_box(HALF, 10)
+    rng = np.random.default_rng(12)
+    faces = faces[rng.random(len(faces)) > 0.03]  # 3% of the faces missing, scattered
+    faces = np.concatenate([faces, faces[:, ::-1]])
+    mesh = trimesh.Trimesh(vertices, faces, process=False)
+    assert not mesh.is_watertight
+    assert _agreement(mesh, *query) >= AGREEMENT
+
+
+def test_overlapping_pieces_one_inverted():
+    a_v, a_f = _grid_box(HALF, 4)
+    b_v, b_f = _grid_box(HALF, 4, center=(0.3, 0.05, 0.0))
+    mesh = trimesh.Trimesh(np.concatenate([a_v, b_v]), np.concatenate([a_f, b_f[:, ::-1] + len(a_v)]))
+    assert mesh.is_watertight and mesh.is_winding_consistent  # closed, consistent, but not outward
+    points = np.random.default_rng(13).uniform(-0.8, 0.8, (20000, 3))
+    in_a, clear_a = _in_box(points, HALF)
+    in_b, clear_b = _in_box(points, HALF, (0.3, 0.05, 0.0))
+    assert _agreement(mesh, points, in_a | in_b, clear_a & clear_b) >= AGREEMENT
+    # the overlap itself (where a signed sum would give 1 - 1 = 0) is inside
+    both = in_a & in_b & clear_a & clear_b
+    assert both.sum() > 100 and inside(mesh, points[both]).all()
+
+
+def test_many_separate_obj_like_pieces(query):
+    """Every 2 x 2 patch of quads its own piece with its own vertices, double-sided and randomly wound."""
+    vertices, faces = _grid_box(HALF, 8)
+    rng = np.random.default_rng(14)
+    pieces = np.arange(len(faces)) // 8  # 8 triangles per piece -> 96 pieces
+    soup_v, soup_f = [], []
+    for k in np.unique(pieces):
+        tri = vertices[faces[pieces == k]]
+        if rng.random() < 0.5:
+            tri = tri[:, ::-1]
+        for t in (tri, tri[:, ::-1]):
+            soup_f.append(np.arange(t.size // 3).reshape(-1, 3) + sum(len(v) for v in soup_v))
+            soup_v.append(t.reshape(-1, 3) + rng.normal(scale=1e-9, size=(t.size // 3, 3)))  # float noise
+    mesh = trimesh.Trimesh(np.concatenate(soup_v), np.concatenate(soup_f), process=False)
+    assert mesh.body_count > 90
+    assert _agreement(mesh, *query) >= AGREEMENT
+
+
+def test_a_thin_open_sheet_encloses_nothing():
+    sheet = trimesh.Trimesh([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], [[0, 1, 2], [0, 2, 3], [0, 2, 1], [0, 3, 2]])
+    points = np.random.default_rng(15).uniform(-0.5, 1.5, (2000, 3))
+    assert not inside(sheet, points).any()
+
+
+def test_heavy_open_double_sided_part(tmp_path):
+    """>= 1e5 triangles, open and double-sided, built and stored as an OBJ in tmp_path (the speed path)."""
+    vertices, faces = _grid_box(HALF, 66)
+    rng = np.random.default_rng(16)
+    faces = faces[rng.random(len(faces)) > 0.01]
+    flip = rng.random(len(faces)) < 0.5
+    faces[flip] = faces[flip][:, ::-1]
+    path = tmp_path / "heavy.obj"
+    trimesh.Trimesh(vertices, np.concatenate([faces, faces[:, ::-1]]), process=False).export(path)
+    mesh = trimesh.load_mesh(path, process=False)
+    assert len(mesh.faces) >= 100_000 and not mesh.is_watertight
+    points = rng.uniform(-0.6, 0.6, (30000, 3))
+    truth, clear = _in_box(points, HALF)
+    assert _agreement(mesh, points, truth, clear) >= AGREEMENT
+
+
+# ------------------------------------------------------------------ prepared once, evaluated per pose
+def _similarity(rng, scale):
+    q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    m = np.eye(4)
+    m[:3, :3] = q * np.sign(np.linalg.det(q)) * scale
+    m[:3, 3] = rng.normal(size=3)
+    return m
+
+
+def _soup_and_box():
+    vertices, faces = _grid_box(HALF, 6)
+    flip = np.random.default_rng(17).random(len(faces)) < 0.3
+    soup_f = np.concatenate([faces, faces[:, ::-1]])[np.concatenate([~flip, flip | (np.arange(len(faces)) % 2 == 0)])]
+    soup = trimesh.Trimesh(vertices, soup_f, process=False)
+    box = trimesh.creation.box((0.3, 0.2, 0.1))
+    box.apply_translation((0.0, 0.25, 0.0))
+    return [soup, box]
+
+
+def test_posed_evaluation_equals_the_posed_meshes():
+    parts = _soup_and_box()
+    shape = OccupancyShape(parts)
+    assert [t.method for t in shape.tests] == ["winding", "parity"]
+    rng = np.random.default_rng(18)
+    for _ in range(3):
+        poses = np.stack([_similarity(rng, 1.7), _similarity(rng, 1.7)])
+        posed = [m.copy().apply_transform(p) for m, p in zip(parts, poses, strict=True)]
+        points = np.concatenate([posed[0].sample(3000), posed[1].sample(3000)]) + rng.normal(scale=0.05, size=(6000, 3))
+        points = np.concatenate([points, rng.uniform(-2, 2, (6000, 3))])
+        labels = shape.inside(points, poses)
+        assert 0.05 < labels.mean() < 0.95
+        assert np.array_equal(labels, inside_parts(posed, points))
+
+
+def test_posed_samples_equal_the_samples_of_the_posed_meshes():
+    parts = _soup_and_box()
+    poses = np.stack([_similarity(np.random.default_rng(19), 2.0), _similarity(np.random.default_rng(20), 2.0)])
+    posed = [m.copy().apply_transform(p) for m, p in zip(parts, poses, strict=True)]
+    volume = (np.full(3, -3.0), np.full(3, 3.0))
+    a = OccupancyShape(parts).samples(poses, volume, 4000, 2000, 500, (0.1, 0.01), np.random.default_rng(21))
+    b = occupancy_samples(posed, volume, 4000, 2000, 500, (0.1, 0.01), np.random.default_rng(21))
+    np.testing.assert_allclose(a.points, b.points, atol=1e-12)
+    np.testing.assert_allclose(a.surface_points, b.surface_points, atol=1e-12)
+    np.testing.assert_allclose(a.surface_normals, b.surface_normals, atol=1e-12)
+    assert np.array_equal(a.labels, b.labels) and a.labels.mean() > 0.05
+
+
+def test_bad_part_poses_shape():
+    with pytest.raises(ValueError, match=r"part poses of shape \(2, 4, 4\), got \(1, 4, 4\)"):
+        OccupancyShape(_soup_and_box()).inside(np.zeros((3, 3)), np.eye(4)[None])
