@@ -445,8 +445,18 @@ def _resolve_mesh_path(filename: str, file: Path, where: str) -> Path:
     raise AssetError(f'{where}: mesh file "{filename}" not found (looked for {", ".join(tried)})')
 
 
+#: Parsed mesh files kept per process, keyed by (resolved path, size, mtime_ns): PartNet-Mobility
+#: assets reference hundreds of files and one asset is loaded several times per instance (planning,
+#: the posed volume, rendering). Least recently used files beyond this many are dropped.
+MESH_CACHE_FILES = 4096
+_MESH_CACHE: dict[tuple[str, int, int], tuple[np.ndarray, np.ndarray]] = {}
+
+
 def _mesh_file(shape: etree._Element, file: Path, where: str) -> tuple[np.ndarray, np.ndarray]:
-    """Vertices (N, 3) and faces (M, 3) of a mesh file, every scene node merged, file frame."""
+    """Vertices (N, 3) and faces (M, 3) of a mesh file, every scene node merged, file frame.
+
+    Read-only arrays, shared by every load of the same unchanged file: copy before mutating.
+    """
     filename = shape.get("filename")
     if not filename:
         raise AssetError(f"{where}: needs filename=, got none")
@@ -456,6 +466,24 @@ def _mesh_file(shape: etree._Element, file: Path, where: str) -> tuple[np.ndarra
         raise AssetError(
             f'{where}: unsupported mesh format "{path.suffix}" ({path}); supported: {", ".join(MESH_FORMATS)}'
         )
+    try:
+        stat = path.stat()
+    except OSError:  # gone since it was resolved: the read below reports it
+        return _read_mesh_file(path, suffix, where)
+    key = (str(path), stat.st_size, stat.st_mtime_ns)
+    cached = _MESH_CACHE.pop(key, None)
+    if cached is None:
+        cached = _read_mesh_file(path, suffix, where)
+        for array in cached:
+            array.flags.writeable = False
+        while len(_MESH_CACHE) >= MESH_CACHE_FILES:
+            del _MESH_CACHE[next(iter(_MESH_CACHE))]  # dicts keep insertion order: the oldest use
+    _MESH_CACHE[key] = cached  # (re)inserted last = most recently used
+    return cached
+
+
+def _read_mesh_file(path: Path, suffix: str, where: str) -> tuple[np.ndarray, np.ndarray]:
+    """Parse mesh file ``path`` (a supported ``suffix``): vertices (N, 3) float64, faces (M, 3) int64."""
     data = _read_bytes(path, "mesh", where)
     if suffix == ".dae":  # pycollada parses with entities on: screen the XML first
         _parse_xml(data, f"{where}: {path}")

@@ -935,3 +935,33 @@ def test_bad_mapping_dict_and_json(tmp_path):
         AssetError, match=r'robot\.json: parts\["x"\]: link "zzz" is not in the URDF'
     ):
         load_articulated(urdf)
+
+
+# --------------------------------------------------------------------------- mesh file cache
+def test_a_mesh_file_is_parsed_once_per_version(tmp_path, monkeypatch):
+    import os
+
+    parses = []
+    real_load_scene = trimesh.load_scene
+    monkeypatch.setattr(trimesh, "load_scene", lambda *a, **k: parses.append(1) or real_load_scene(*a, **k))
+    write_mesh(tmp_path / "a.obj", box_mesh((0.1, 0.2, 0.3)))
+    write_urdf(tmp_path, robot(link("base", visual(mesh("a.obj")), visual(mesh("a.obj"), xyz=(1, 0, 0)))))
+    first = load_articulated(tmp_path)
+    assert len(parses) == 1  # two references, one parse
+    first.parts[0].mesh.vertices[:] = 0.0  # the loaded part owns its arrays
+    again = load_articulated(tmp_path)
+    assert len(parses) == 1
+    assert_same_points(again.parts[0].mesh.vertices,
+                       np.vstack([box_mesh((0.1, 0.2, 0.3)).vertices, box_mesh((0.1, 0.2, 0.3), (1, 0, 0)).vertices]))
+
+    from datagen.urdf import _MESH_CACHE
+
+    cached = [arrays for key, arrays in _MESH_CACHE.items() if key[0] == str((tmp_path / "a.obj").resolve())]
+    assert len(cached) == 1 and not any(a.flags.writeable for a in cached[0])
+    write_mesh(tmp_path / "a.obj", box_mesh((0.4, 0.2, 0.3)))  # rewritten: new content, new mtime
+    assert np.ptp(load_articulated(tmp_path).parts[0].mesh.vertices[:, 0]) == pytest.approx(1.4)
+    assert len(parses) == 2
+    stat = (tmp_path / "a.obj").stat()
+    os.utime(tmp_path / "a.obj", ns=(stat.st_atime_ns, stat.st_mtime_ns + 1_000_000))  # same size, touched
+    load_articulated(tmp_path)
+    assert len(parses) == 3
