@@ -280,6 +280,20 @@ def inside_parts(meshes: list[trimesh.Trimesh], points: np.ndarray) -> np.ndarra
     return result
 
 
+def part_volume(mesh: trimesh.Trimesh, samples: int, rng: np.random.Generator) -> float:
+    """Volume enclosed by ``mesh`` (its units cubed) as its inside test sees it: exact for a part
+    labelled by ray parity, else the inside fraction of ``samples`` uniform points in its bounding
+    box times the box's volume (relative standard error sqrt((1 - q) / (q samples)) at fill q)."""
+    test = prepare_inside(mesh)
+    if test.method == "empty":
+        return 0.0
+    if test.method == "parity":
+        return abs(float(test.mesh.volume))
+    low, high = test.bounds
+    points = low + rng.random((samples, 3)) * (high - low)
+    return float(test(points).mean() * np.prod(high - low))
+
+
 def sample_surface(mesh: trimesh.Trimesh, count: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     """``count`` points uniformly on the surface (area-weighted) and their face normals, (count, 3) each."""
     areas = mesh.area_faces

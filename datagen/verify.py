@@ -6,7 +6,8 @@ category, split); every instance group holds every field of the card with the
 card's shape and dtype; values are in range and agree with each other (masks
 and part ids, depth and background, NOCS/NAOCS in their volumes, NOCS equal to
 the depth back-projected through the cameras, NAOCS equal to NOCS moved back by
-the joint labels, unit axes, joint values within limits, occupancy labels).
+the joint labels, unit axes, joint values within limits, occupancy labels: 0/1,
+not (almost) all 0, and as many inside as the stored part meshes' volume implies).
 
 Each problem is one :class:`Problem` (``shard-path: field: what is wrong``); a
 check failing in many views is reported once with a count and its first place.
@@ -21,6 +22,7 @@ from pathlib import Path
 
 import h5py
 import numpy as np
+import trimesh
 
 from datagen.kinematics import joint_motion
 from datagen.reader import Dataset, ShardInfo, open_dataset
@@ -44,6 +46,19 @@ VALUE_TOLERANCE = 1e-4
 CAMERA_TOLERANCE = 1e-4
 #: Orthonormality of stored rotations (float64).
 RIGID_TOLERANCE = 1e-6
+#: A shape with fewer of its N occupancy labels inside than this is (almost) empty: procedural shapes
+#: measured 0.11-0.30 (thin eyeglasses to ovens); the winding-number failure on double-sided real
+#: parts gave 0.
+MIN_INSIDE_FRACTION = 0.02
+#: The uniform points' inside fraction must match the part volumes over the sampled box's volume
+#: within this relative slack (Monte-Carlo error of the volumes, float16 points, labels decided by
+#: the surface band) plus VOLUME_SIGMAS binomial standard deviations of the fraction itself.
+VOLUME_TOLERANCE = 0.25
+VOLUME_SIGMAS = 5.0
+#: Uniform points per part for the volume of a part that is not watertight (relative error ~2% for
+#: a part filling a tenth of its box); watertight parts' volumes are exact. Seeded: verify is repeatable.
+VOLUME_SAMPLES = 20_000
+VOLUME_SEED = 0
 
 #: The card's fields: path in the instance group -> (shape in symbols, dtype).
 #: T poses, V views, H x W image, J joints, P parts, N occupancy points, S surface points.
@@ -242,6 +257,8 @@ class _InstanceCheck:
         self.s, self.g, self.name = shard, group, name
         self.dims = dict(shard.dims)
         self.counts: dict[tuple[str, str], list] = {}  # (field, what) -> [count, first place, detail]
+        self.part_meshes: list[trimesh.Trimesh] | None = None  # object frame; None: some part unusable
+        self.volumes: np.ndarray | None = None
 
     def problem(self, field_: str, message: str) -> None:
         self.s.problem(f"{self.name}/{field_}", message)
@@ -369,6 +386,7 @@ class _InstanceCheck:
         return ok
 
     def check_parts(self) -> None:
+        usable = []
         for name in self.s.info["parts"]:
             vertices = self.read(f"parts/{name}/vertices") if f"parts/{name}/vertices" in self.g else None
             faces = self.read(f"parts/{name}/faces") if f"parts/{name}/faces" in self.g else None
@@ -382,10 +400,27 @@ class _InstanceCheck:
             if faces.dtype != np.int32 or faces.ndim != 2 or faces.shape[1:] != (3,):
                 self.problem(f"parts/{name}/faces", f"expected (Nf, 3) int32, got {faces.shape} {faces.dtype}")
                 continue
+            good = True
             if not np.all(np.isfinite(vertices)):
                 self.problem(f"parts/{name}/vertices", "non-finite vertex coordinates")
+                good = False
             if len(faces) and (faces.min() < 0 or faces.max() >= len(vertices)):
                 self.problem(f"parts/{name}/faces", f"vertex indices outside 0..{len(vertices) - 1}")
+                good = False
+            if good:
+                usable.append(trimesh.Trimesh(vertices.astype(np.float64), faces, process=False))
+        if len(usable) == len(self.s.info["parts"]):
+            self.part_meshes = usable
+
+    def part_volumes(self) -> np.ndarray | None:
+        """(P,) volume of each stored part mesh in NOCS units cubed; None where some part is unusable."""
+        if self.volumes is None and self.part_meshes is not None:
+            from datagen.occupancy import part_volume
+
+            rng = np.random.default_rng(VOLUME_SEED)
+            volumes = [part_volume(mesh, VOLUME_SAMPLES, rng) for mesh in self.part_meshes]
+            self.volumes = np.array(volumes) / self.diagonal ** 3  # object frame (metres) -> NOCS units
+        return self.volumes
 
     # -------------------------------------------------------------- occupancy
     def check_samples(self, prefix: str, index, volume, place: str, ok: set[str]) -> None:
@@ -393,6 +428,8 @@ class _InstanceCheck:
             points, labels = self.read(f"{prefix}/occ_points", index), self.read(f"{prefix}/occ_labels", index)
             if labels is not None and not np.all(labels <= 1):
                 self.finding(f"{prefix}/occ_labels", "labels other than 0 and 1", place)
+            elif labels is not None:
+                self.check_inside_fraction(prefix, labels, volume, place)
             if points is not None:
                 points = points.astype(np.float64)
                 if not np.all(np.isfinite(points)):
@@ -413,6 +450,27 @@ class _InstanceCheck:
                 if np.nan_to_num(error, nan=np.inf).max(initial=0) > NORMAL_TOLERANCE:
                     self.finding(f"{prefix}/surface_normals", "normals not of unit length", place,
                                  f"| |n| - 1 | up to {np.nanmax(error):.3g}")
+
+    def check_inside_fraction(self, prefix: str, labels: np.ndarray, volume, place: str) -> None:
+        """Labels (N,) of one shape: not (almost) all outside, and the trailing uniform points'
+        inside fraction plausible for the part volumes over the volume of the box they fill."""
+        inside = int(labels.sum())
+        if inside < MIN_INSIDE_FRACTION * len(labels):
+            self.finding(f"{prefix}/occ_labels", "almost no inside labels", place,
+                         f"{inside} of {len(labels)} points inside, fewer than {MIN_INSIDE_FRACTION:.0%}")
+        volumes, n = self.part_volumes(), self.s.uniform
+        if volumes is None or not n or len(labels) < n:
+            return
+        box = float(np.prod(np.subtract(volume[1], volume[0])))
+        # Parts may overlap: the shape's volume lies between the largest part's and their sum.
+        low, high = (min(float(v) / box, 1.0) for v in (volumes.max(initial=0.0), volumes.sum()))
+        fraction = float(labels[-n:].mean())
+        slack_low = VOLUME_SIGMAS * np.sqrt(low * (1 - low) / n)
+        slack_high = VOLUME_SIGMAS * np.sqrt(high * (1 - high) / n)
+        if not low * (1 - VOLUME_TOLERANCE) - slack_low <= fraction <= high * (1 + VOLUME_TOLERANCE) + slack_high:
+            self.finding(f"{prefix}/occ_labels", "inside fraction of the uniform points implausible for the part "
+                         "volumes", place, f"{fraction:.4g} inside, the part meshes fill {low:.4g}..{high:.4g} of "
+                         f"the sampled box")
 
     def check_occupancy(self, ok: set[str]) -> None:
         self.check_samples("canonical", (), self.s.canonical_volume, "the canonical shape", ok)

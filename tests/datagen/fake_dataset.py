@@ -6,7 +6,7 @@ analytic but consistent, so every invariant ``datagen verify`` checks holds:
 each foreground pixel lies on a plane facing the camera; its NOCS coordinate is
 its back-projected depth taken through extrinsics, object pose and NOCS frame;
 NAOCS moves each moving part back by its joint; joint labels, camera-frame
-labels, masks and part ids agree.
+labels, masks and part ids agree; occupancy labels are the part meshes' union (a cube).
 
 Use :func:`write_fake_dataset`; corrupt shards with :func:`flip_byte` / :func:`truncate`.
 """
@@ -49,6 +49,8 @@ DIAGONAL = 0.5           # NOCS diagonal of every fake instance, metres
 CAMERA_DISTANCE = 1.5    # metres from the camera to the world origin
 POSED_VOLUME = [[-0.3, -0.3, -0.3], [1.3, 1.3, 1.3]]
 CANONICAL_VOLUME = [[-0.05] * 3, [1.05] * 3]
+#: The fake shapes' occupancy, every pose: inside this NOCS cube (low, high).
+OCCUPIED_CUBE = ((0.2, 0.2, 0.2), (0.8, 0.8, 0.8))
 
 
 def _rotation(axis, angle: float) -> np.ndarray:
@@ -93,15 +95,19 @@ def _instance(g: h5py.Group, category: str, index: int, poses: int, views: int, 
         "joint_parents": np.ones(J, dtype=np.int64), "joint_lower": [j.lower for j in joints],
         "joint_upper": [j.upper for j in joints], "joint_canonical": [j.canonical for j in joints],
     })
+    # Part meshes (object frame) agree with the occupancy labels (inside OCCUPIED_CUBE, NOCS frame) in
+    # every pose: the base fills the cube and each moving part is a small box inside it, near enough
+    # to the centre to stay inside the cube over the fake joints' small motions.
     for k, name in enumerate(parts):
-        box = trimesh.creation.box((0.2, 0.05 + 0.05 * k, 0.1))
-        box.apply_translation((0.1 * k, 0.0, 0.0))
+        low, high = OCCUPIED_CUBE if k == 0 else ((0.45, 0.36 + 0.06 * k, 0.45), (0.55, 0.40 + 0.06 * k, 0.55))
+        box = trimesh.creation.box(bounds=(low, high))
+        box.apply_transform(object_from_nocs)
         g.create_dataset(f"parts/{name}/vertices", data=box.vertices.astype(np.float32))
         g.create_dataset(f"parts/{name}/faces", data=box.faces.astype(np.int32))
 
     def occupancy(prefix: str, shape: tuple, low, high):
         points = rng.uniform(low, high, (*shape, n_occ, 3))
-        labels = np.all((points > 0.2) & (points < 0.8), axis=-1).astype(np.uint8)
+        labels = np.all((points > OCCUPIED_CUBE[0]) & (points < OCCUPIED_CUBE[1]), axis=-1).astype(np.uint8)
         surface = rng.uniform(0.2, 0.8, (*shape, n_surface, 3))
         normals = np.zeros_like(surface)
         normals[..., 1] = 1.0

@@ -117,6 +117,12 @@ def test_incomplete_shard_and_wrong_config_hash(data):
     (_set("poses/joint_value", (0, 0), 0.7), "poses/joint_value", "differs from joint_values relative to canonical"),
     (_set("poses/object_pose", (0, 0, 0), 2.0), "poses/object_pose", "not a rigid transform"),
     (_set("poses/occ_labels", (1, 3), 2), "poses/occ_labels", "labels other than 0 and 1 in 1 place(s), first at pose 1"),
+    # every label 0: what the winding number gave on double-sided real parts
+    (_set("poses/occ_labels", (1, slice(None)), 0), "poses/occ_labels",
+     "almost no inside labels in 1 place(s), first at pose 1 (0 of 64 points inside, fewer than 2%)"),
+    (_set("canonical/occ_labels", slice(None), 1), "canonical/occ_labels",
+     "inside fraction of the uniform points implausible for the part volumes in 1 place(s), first at the canonical "
+     "shape (1 inside, the part meshes fill 0.1623..0.1626 of the sampled box)"),
     (_set("canonical/occ_points", (-1, 0), 1.5), "canonical/occ_points", "uniform points outside the volume"),
     (_set("canonical/surface_normals", (0, 1), 0.5), "canonical/surface_normals", "normals not of unit length"),
     (_set("parts/lid/faces", (0, 0), 99), "parts/lid/faces", "vertex indices outside 0..7"),
@@ -125,6 +131,23 @@ def test_broken_field_is_named(data, edit, field, message):
     _edit(data, edit)
     lines = _lines(verify_dataset(data))
     assert any(line.startswith(f"{data / SHARD}: train_00000/{field}: ") and message in line for line in lines), lines
+
+
+def test_labels_of_a_shape_too_small_for_its_volume(tmp_path):
+    # more uniform points make the bound tight: a shape labelled as its base alone (the lid's
+    # box left out) still passes, one labelled half its volume does not
+    root = write_fake_dataset(tmp_path / "big", categories=("laptop",), train=1, test=0, poses=1, views=1,
+                              n_uniform=4000)
+    assert verify_dataset(root).ok
+
+    def halve(group):
+        labels = group["canonical/occ_labels"][()]
+        labels[np.flatnonzero(labels)[::2]] = 0
+        group["canonical/occ_labels"][...] = labels
+    _edit(root, halve)
+    lines = _lines(verify_dataset(root))
+    assert any("train_00000/canonical/occ_labels: inside fraction of the uniform points implausible" in line
+               for line in lines), lines
 
 
 def test_bad_attribute_is_named(data):
