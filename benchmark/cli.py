@@ -26,33 +26,55 @@ def perf():
     Examples:
       benchmark perf datagen
       benchmark perf datagen --workers 1 --instances 2
+      benchmark perf datagen --source ~/partnet/laptop --mapping laptop_map.json
     """
 
 
 @perf.command("datagen")
-@click.option("--category", default="oven", show_default=True)
-@click.option("--instances", type=click.IntRange(min=1), default=4, show_default=True)
+@click.option("--category", default=None,
+              help="Category [default: oven; with --source, the one the assets' meta.json names].")
+@click.option("--instances", type=click.IntRange(min=1), default=None,
+              help="Training instances [default: 4; with --source, every usable asset].")
 @click.option("--poses", type=click.IntRange(min=1), default=5, show_default=True)
 @click.option("--views", type=click.IntRange(min=1), default=8, show_default=True)
 @click.option("--workers", type=click.IntRange(min=1), default=2, show_default=True)
+@click.option("--source", type=click.Path(exists=True, file_okay=False), default=None,
+              help="Time these real assets (a folder of URDF asset folders, as datagen render --source) "
+                   "instead of procedural ones.")
+@click.option("--mapping", type=click.Path(exists=True, dir_okay=False), default=None,
+              help="JSON mapping the source assets' links/joints to the category's.")
 @click.option("--json", "as_json", is_flag=True, help="Print the figures as JSON.")
-def perf_datagen(category, instances, poses, views, workers, as_json):
+def perf_datagen(category, instances, poses, views, workers, source, mapping, as_json):
     """Whole-pipeline vs bare-render views/s of datagen render at 320x240, in one run.
 
     \b
     Examples:
       benchmark perf datagen
+      benchmark perf datagen --source ~/partnet/laptop --category laptop --mapping laptop_map.json
     """
     import json
     import os
 
-    from benchmark.perf import DatagenPerfConfig, datagen_perf
+    from benchmark.perf import DatagenPerfConfig, datagen_perf, source_category
 
-    figures = datagen_perf(DatagenPerfConfig(category, instances, poses, views, workers=workers))
+    if category is None and source is not None:
+        category = source_category(source)
+        if category is None:
+            raise click.BadParameter("cannot tell the category of the assets (no common meta.json model_cat "
+                                     "naming one); give --category", param_hint="'--category'")
+    category = category or "oven"
+    if instances is None and source is None:
+        instances = 4
+    try:
+        figures = datagen_perf(DatagenPerfConfig(category, instances, poses, views, workers=workers,
+                                                 source=source, mapping=mapping))
+    except ValueError as error:  # unknown category, too few or broken source assets
+        raise click.UsageError(str(error)) from None
     if as_json:
         click.echo(json.dumps(figures, indent=2))
         return
-    click.echo(f"datagen perf: {category}, {figures['views']} views at 320x240, {workers} workers, "
+    what = f"{figures['instances']} assets from {source}" if source else "procedural"
+    click.echo(f"datagen perf: {category} ({what}), {figures['views']} views at 320x240, {workers} workers, "
                f"{os.cpu_count()} CPUs")
     click.echo(f"  whole pipeline        {figures['pipeline_views_per_s']:8.1f} views/s  ({figures['wall_s']:.1f} s wall)")
     click.echo(f"  steady state          {figures['steady_views_per_s']:8.1f} views/s  (without start-up and planning)")

@@ -3,10 +3,13 @@
 ``benchmark perf datagen`` renders a fixed small dataset and reports where the
 time goes: whole-pipeline views/s, the bare render passes' views/s in the same
 run, their ratio, occupancy seconds per pose, bytes per view and peak memory.
+The dataset is procedural, or made of the real (URDF) assets of a ``source``
+folder, as ``datagen render --source`` renders them.
 """
 
 from __future__ import annotations
 
+import json
 import resource
 import tempfile
 import time
@@ -16,15 +19,39 @@ from pathlib import Path
 
 @dataclass(frozen=True)
 class DatagenPerfConfig:
-    """category; instances (train) and poses/views per instance; resolution; worker processes."""
+    """category; instances (train; None = every usable asset of ``source``) and poses/views per
+    instance; resolution (pixels); worker processes; source: a folder of asset folders (one URDF
+    each, as for ``datagen render --source``; None = procedural assets) and mapping: the JSON file
+    mapping their links/joints to the category's (None = each asset's own / automatic)."""
 
     category: str = "oven"
-    instances: int = 4
+    instances: int | None = 4
     poses: int = 5
     views: int = 8
     width: int = 320
     height: int = 240
     workers: int = 2
+    source: str | None = None
+    mapping: str | None = None
+
+
+def source_category(folder: str | Path) -> str | None:
+    """The category of every asset in ``folder`` named by PartNet-Mobility's ``meta.json``
+    (``model_cat``, e.g. "Laptop" -> laptop), or None where they disagree, lack it or name none."""
+    from datagen.categories import category_names
+
+    known = {name.replace("_", ""): name for name in category_names()}
+    found = set()
+    for asset in sorted(Path(folder).iterdir()):
+        if not (asset / "meta.json").is_file():
+            continue
+        try:
+            found.add(str(json.loads((asset / "meta.json").read_text()).get("model_cat", "")).lower())
+        except (OSError, ValueError, AttributeError):
+            return None
+    if len(found) != 1:
+        return None
+    return known.get(found.pop().replace("_", ""))
 
 
 def datagen_perf(config: DatagenPerfConfig, out: Path | None = None) -> dict:
@@ -34,17 +61,19 @@ def datagen_perf(config: DatagenPerfConfig, out: Path | None = None) -> dict:
 
     render_config = RenderConfig(
         categories=(config.category,), poses=config.poses, views=config.views, train_instances=config.instances,
-        test_instances=0, width=config.width, height=config.height, instances_per_shard=1)
+        test_instances=0, width=config.width, height=config.height, instances_per_shard=1,
+        source=config.source, mapping=config.mapping)
     with tempfile.TemporaryDirectory(prefix="datagen-perf-") as tmp:
         target = Path(out) if out else Path(tmp) / "data"
         start = time.perf_counter()
         result = run(render_config, target, workers=config.workers, overwrite=True, progress=False)
         wall = time.perf_counter() - start
     t = result.timings
-    views = config.instances * config.poses * config.views
-    poses = config.instances * config.poses
+    views = result.manifest["totals"]["views"]
+    instances = views // (config.poses * config.views)
+    poses = instances * config.poses
     busy = sum(t.values())  # seconds of worker time over all stages
-    workers = min(config.workers, config.instances)
+    workers = min(config.workers, instances)
     figures = {
         "views": views,
         "wall_s": wall,
@@ -61,7 +90,8 @@ def datagen_perf(config: DatagenPerfConfig, out: Path | None = None) -> dict:
         # loading, which includes each worker's one-time renderer start, and occupancy left out)
         "render_maps_storage_views_per_s": views / ((t["render"] + t["maps"] + t["write"]) / workers),
         "render_maps_storage_over_bare": t["render"] / (t["render"] + t["maps"] + t["write"]),
-        "asset_s_per_instance": t["asset"] / config.instances,
+        "instances": instances,
+        "asset_s_per_instance": t["asset"] / instances,
         "occupancy_s_per_pose": t["occupancy"] / poses,
         "bytes_per_view": result.manifest["totals"]["bytes"] / views,
         "stage_seconds": t,

@@ -1,9 +1,14 @@
 """`benchmark perf datagen`: the figures are consistent with each other (never timed)."""
 
+import json
+
+import pytest
 from click.testing import CliRunner
 
 from benchmark.cli import main
 from benchmark.perf import DatagenPerfConfig, datagen_perf
+from datagen.verify import verify_dataset
+from tests.datagen.partnet_like import MAPPING, write_partnet_like_laptop
 
 
 def test_datagen_perf_figures_add_up():
@@ -22,3 +27,38 @@ def test_perf_datagen_command_prints_the_table():
     assert result.exit_code == 0, result.output
     for line in ("whole pipeline", "bare render passes", "render+maps+storage", "occupancy", "kB/view"):
         assert line in result.output
+
+
+@pytest.fixture
+def source(tmp_path):
+    """One small PartNet-like laptop (double-sided, open OBJ pieces) and its mapping file."""
+    write_partnet_like_laptop(tmp_path / "src" / "laptop_a", subdivisions=6, tiles=2, keys=(3, 2))
+    mapping = tmp_path / "map.json"
+    mapping.write_text(json.dumps(MAPPING))
+    return tmp_path / "src", mapping
+
+
+def test_datagen_perf_on_source_assets(tmp_path, source):
+    folder, mapping = source
+    config = DatagenPerfConfig("laptop", instances=None, poses=1, views=1, width=64, height=48, workers=1,
+                               source=str(folder), mapping=str(mapping))
+    f = datagen_perf(config, out=tmp_path / "data")
+    assert f["instances"] == 1 and f["views"] == 1 and f["occupancy_s_per_pose"] > 0
+    assert f["bare_render_views_per_s"] >= f["render_maps_storage_views_per_s"] >= f["steady_views_per_s"]
+    report = verify_dataset(tmp_path / "data")  # occupancy of the soup: not empty, plausible for its volume
+    assert report.ok, [str(p) for p in report.problems]
+
+
+def test_perf_datagen_command_on_source_assets(source):
+    folder, mapping = source
+    args = ["perf", "datagen", "--source", str(folder), "--mapping", str(mapping), "--poses", "1", "--views", "1",
+            "--workers", "1"]
+    result = CliRunner().invoke(main, args)
+    assert result.exit_code == 0, result.output
+    assert f"datagen perf: laptop (1 assets from {folder})" in result.output  # category from meta.json
+    assert "occupancy" in result.output
+    (folder / "laptop_a" / "meta.json").unlink()
+    result = CliRunner().invoke(main, args)
+    assert result.exit_code == 2 and "give --category" in result.output
+    result = CliRunner().invoke(main, [*args, "--category", "laptop", "--instances", "3"])
+    assert result.exit_code == 2 and "--source has 1 usable laptop assets, 3 train + 0 test asked" in result.output

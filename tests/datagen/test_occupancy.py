@@ -8,6 +8,7 @@ from datagen.occupancy import (
     inside,
     inside_parts,
     occupancy_samples,
+    part_volume,
     prepare_inside,
     sample_surface,
 )
@@ -261,3 +262,21 @@ def test_posed_samples_equal_the_samples_of_the_posed_meshes():
 def test_bad_part_poses_shape():
     with pytest.raises(ValueError, match=r"part poses of shape \(2, 4, 4\), got \(1, 4, 4\)"):
         OccupancyShape(_soup_and_box()).inside(np.zeros((3, 3)), np.eye(4)[None])
+
+
+def test_a_partnet_like_laptop_encloses_its_modelled_volume(tmp_path):
+    """Loaded like a real asset (hundreds of double-sided, randomly wound OBJ pieces with gaps, keys
+    overlapping the body, zero-thickness sheets): each part's volume is the modelled solids'."""
+    from datagen.urdf import load_articulated
+
+    from .partnet_like import BODY, LID, MAPPING, write_partnet_like_laptop
+
+    columns, rows = 4, 3
+    folder = write_partnet_like_laptop(tmp_path / "laptop", subdivisions=8, tiles=2, keys=(columns, rows))
+    obj = load_articulated(folder, mapping=MAPPING)
+    key_top = columns * rows * (0.8 * 0.9 * BODY[0] / columns) * (0.8 * 0.35 * BODY[2] / rows) * 0.0015
+    expected = {"base": np.prod(BODY) + key_top, "lid": np.prod(LID)}  # keys: only what rises above the body
+    rng = np.random.default_rng(22)
+    for part in obj.parts:
+        assert not part.mesh.is_watertight and prepare_inside(part.mesh).method == "winding"
+        assert part_volume(part.mesh, 100_000, rng) == pytest.approx(expected[part.name], rel=0.03)
