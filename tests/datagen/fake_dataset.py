@@ -6,7 +6,7 @@ analytic but consistent, so every invariant ``datagen verify`` checks holds:
 each foreground pixel lies on a plane facing the camera; its NOCS coordinate is
 its back-projected depth taken through extrinsics, object pose and NOCS frame;
 NAOCS moves each moving part back by its joint; joint labels, camera-frame
-labels, masks and part ids agree; occupancy labels are the part meshes' union (a cube).
+labels, masks and part ids agree; occupancy labels are inside the posed part meshes.
 
 Use :func:`write_fake_dataset`; corrupt shards with :func:`flip_byte` / :func:`truncate`.
 """
@@ -49,8 +49,19 @@ DIAGONAL = 0.5           # NOCS diagonal of every fake instance, metres
 CAMERA_DISTANCE = 1.5    # metres from the camera to the world origin
 POSED_VOLUME = [[-0.3, -0.3, -0.3], [1.3, 1.3, 1.3]]
 CANONICAL_VOLUME = [[-0.05] * 3, [1.05] * 3]
-#: The fake shapes' occupancy, every pose: inside this NOCS cube (low, high).
-OCCUPIED_CUBE = ((0.2, 0.2, 0.2), (0.8, 0.8, 0.8))
+#: The base part of every fake instance, NOCS frame (low, high); moving parts: :func:`_moving_box`.
+BASE_BOX = ((0.2, 0.2, 0.2), (0.8, 0.8, 0.8))
+
+
+def _moving_box(k: int) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """(low, high) of moving part k >= 1 at the canonical articulation, NOCS frame: a slab floating
+    above the base, inside both volumes over the fake joints' small motions."""
+    y = 0.82 + 0.06 * (k - 1)
+    return (0.3, y, 0.3), (0.7, y + 0.04, 0.7)
+
+
+def _in_box(points: np.ndarray, box) -> np.ndarray:
+    return np.all((points > np.asarray(box[0])) & (points < np.asarray(box[1])), axis=-1)
 
 
 def _rotation(axis, angle: float) -> np.ndarray:
@@ -95,35 +106,47 @@ def _instance(g: h5py.Group, category: str, index: int, poses: int, views: int, 
         "joint_parents": np.ones(J, dtype=np.int64), "joint_lower": [j.lower for j in joints],
         "joint_upper": [j.upper for j in joints], "joint_canonical": [j.canonical for j in joints],
     })
-    # Part meshes (object frame) agree with the occupancy labels (inside OCCUPIED_CUBE, NOCS frame) in
-    # every pose: the base fills the cube and each moving part is a small box inside it, near enough
-    # to the centre to stay inside the cube over the fake joints' small motions.
+    # Part meshes agree with the occupancy labels in every shape: in the canonical articulation (NOCS
+    # frame) the base is BASE_BOX and moving part k a slab floating above it (_moving_box); they are
+    # stored at the zero configuration in the object frame, and labels test each part as posed.
+    lower, upper = np.array([j.lower for j in joints]), np.array([j.upper for j in joints])
+    canonical = np.array([j.canonical for j in joints])
+    prismatic = [j.type == "prismatic" for j in joints]
+    boxes = [BASE_BOX] + [_moving_box(k) for k in range(1, P)]
     for k, name in enumerate(parts):
-        low, high = OCCUPIED_CUBE if k == 0 else ((0.45, 0.36 + 0.06 * k, 0.45), (0.55, 0.40 + 0.06 * k, 0.55))
-        box = trimesh.creation.box(bounds=(low, high))
+        box = trimesh.creation.box(bounds=boxes[k])
+        if k:  # canonical -> zero configuration
+            zero = -canonical[k - 1] / (DIAGONAL if prismatic[k - 1] else 1.0)
+            box.apply_transform(_motion(joints[k - 1], zero))
         box.apply_transform(object_from_nocs)
         g.create_dataset(f"parts/{name}/vertices", data=box.vertices.astype(np.float32))
         g.create_dataset(f"parts/{name}/faces", data=box.faces.astype(np.int32))
 
-    def occupancy(prefix: str, shape: tuple, low, high):
+    def occupancy(prefix: str, shape: tuple, low, high) -> np.ndarray:
         points = rng.uniform(low, high, (*shape, n_occ, 3))
-        labels = np.all((points > OCCUPIED_CUBE[0]) & (points < OCCUPIED_CUBE[1]), axis=-1).astype(np.uint8)
         surface = rng.uniform(0.2, 0.8, (*shape, n_surface, 3))
         normals = np.zeros_like(surface)
         normals[..., 1] = 1.0
         g.create_dataset(f"{prefix}/occ_points", data=points.astype(np.float16))
-        g.create_dataset(f"{prefix}/occ_labels", data=labels)
         g.create_dataset(f"{prefix}/surface_points", data=surface.astype(np.float16))
         g.create_dataset(f"{prefix}/surface_normals", data=normals.astype(np.float16))
+        return points
 
-    occupancy("canonical", (), *CANONICAL_VOLUME)
-    occupancy("poses", (T,), *POSED_VOLUME)
+    def labels(points: np.ndarray, relative_values) -> np.ndarray:
+        """(N,) uint8: ``points`` (N, 3) inside the parts moved from canonical by ``relative_values`` (J,)."""
+        inside = _in_box(points, BASE_BOX)
+        for k, joint in enumerate(joints):
+            inside |= _in_box(_apply(np.linalg.inv(_motion(joint, relative_values[k])), points), boxes[k + 1])
+        return inside.astype(np.uint8)
 
-    lower, upper = np.array([j.lower for j in joints]), np.array([j.upper for j in joints])
-    canonical = np.array([j.canonical for j in joints])
+    canonical_points = occupancy("canonical", (), *CANONICAL_VOLUME)
+    posed_points = occupancy("poses", (T,), *POSED_VOLUME)
+
     joint_values = lower + rng.random((T, J)) * (upper - lower)
     relative = joint_values - canonical
-    relative[:, [j.type == "prismatic" for j in joints]] /= DIAGONAL
+    relative[:, prismatic] /= DIAGONAL
+    g.create_dataset("canonical/occ_labels", data=labels(canonical_points, np.zeros(J)))
+    g.create_dataset("poses/occ_labels", data=np.stack([labels(posed_points[t], relative[t]) for t in range(T)]))
     pivots = np.broadcast_to(np.array([j.pivot for j in joints], dtype=np.float64), (T, J, 3))
     axes = np.array([j.axis for j in joints], dtype=np.float64)
     axes = np.broadcast_to(axes / np.linalg.norm(axes, axis=1, keepdims=True), (T, J, 3))

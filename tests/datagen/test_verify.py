@@ -122,7 +122,7 @@ def test_incomplete_shard_and_wrong_config_hash(data):
      "almost no inside labels in 1 place(s), first at pose 1 (0 of 64 points inside, fewer than 2%)"),
     (_set("canonical/occ_labels", slice(None), 1), "canonical/occ_labels",
      "inside fraction of the uniform points implausible for the part volumes in 1 place(s), first at the canonical "
-     "shape (1 inside, the part meshes fill 0.1623..0.1626 of the sampled box)"),
+     "shape (1 inside, the part meshes fill 0.1623..0.1671 of the sampled box)"),
     (_set("canonical/occ_points", (-1, 0), 1.5), "canonical/occ_points", "uniform points outside the volume"),
     (_set("canonical/surface_normals", (0, 1), 0.5), "canonical/surface_normals", "normals not of unit length"),
     (_set("parts/lid/faces", (0, 0), 99), "parts/lid/faces", "vertex indices outside 0..7"),
