@@ -653,9 +653,7 @@ _QUEUE = None
 def _init_worker(queue) -> None:
     global _QUEUE
     _QUEUE = queue
-    # llvmpipe starts one raster thread per core in every process; with one worker
-    # per core they only contend (measured: 1.5x faster renders with 1 thread each).
-    os.environ.setdefault("LP_NUM_THREADS", "1")
+    # llvmpipe's raster threads are pinned by datagen.render.pyrender_backend (determinism).
 
 
 def _worker(shard: ShardPlan, config: RenderConfig, out: str, volume) -> dict:

@@ -14,6 +14,14 @@ import time
 import numpy as np
 
 os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
+#: llvmpipe's raster threads, fixed for every renderer in every process: with its default (one
+#: per core) an in-process render (--workers 1) rounded some anti-aliased pixels differently from
+#: a worker's (--workers N set one thread each): measured one RGB value off by 1 in 180 views. One
+#: thread makes colour bit-identical whatever --workers is; with one worker per core it is also
+#: the faster setting (measured 1.5x: extra raster threads only contend). Read by Mesa when the
+#: first EGL context is made, so it is set on import, before any.
+LLVMPIPE_THREADS = "1"
+os.environ["LP_NUM_THREADS"] = LLVMPIPE_THREADS
 if not hasattr(np, "infty"):  # pyrender 0.1.45 uses the alias removed in numpy 2
     np.infty = np.inf
 
