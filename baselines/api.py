@@ -119,7 +119,7 @@ def load_model(checkpoint: str | Path, device: str = "cpu", *, untrained: bool =
     untrained model scores (at 0.5 unless ``level`` is given).
     """
     from baselines.calibrate import read_level
-    from strobenet.training import load_checkpoint
+    from training.loop import load_checkpoint
 
     state = load_checkpoint(checkpoint, map_location=device)
     config = state.get("config", {})

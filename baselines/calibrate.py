@@ -5,7 +5,7 @@ profile, 500 steps) is as under-confident on the thin laptop lid as a briefly tr
 measured on the 2-view OccNet-C of the ``cpu`` suite, its probability peaked at 0.58 on every
 training item, and the 0.5 surface kept little more than the base (mean surface F-score 0.47 on
 8 training items, against 0.60 at level 0.35). StrobeNet's meshes are cut at a level chosen on
-training items (``strobenet.calibrate``); a baseline cut at 0.5 would be compared on another
+training items (``training.calibration``, the rule StrobeNet uses too); a baseline cut at 0.5 would be compared on another
 footing. :func:`calibrate_level` scores the same candidate levels by the same criteria on the
 OccNet's own training items, and :func:`write_calibration` stores the choice beside the
 checkpoint (``calibration.json``), where ``baselines.api.load_model`` finds it. Test data is
@@ -28,7 +28,7 @@ def calibrate_level(model, dataset, category: str, mode: str = "stroboscope", it
                     points: int = 20_000, criterion: str = "fscore", seed: int = 0,
                     progress: bool = False) -> dict:
     """Mean volumetric IoU and surface F-score over ``items`` evenly spaced training items of
-    ``category`` for each of ``strobenet.calibrate.LEVELS``, ``model`` (an
+    ``category`` for each of ``training.calibration.LEVELS``, ``model`` (an
     ``baselines.api.OccNetReconstructor``) meshed on its own grid over its own volume; ``best``
     is the level of the highest ``criterion`` score (the lowest such level on ties)."""
     import trimesh
@@ -39,7 +39,7 @@ def calibrate_level(model, dataset, category: str, mode: str = "stroboscope", it
     from datagen.occupancy import inside_parts
     from datagen.reader import MultiViewDataset
     from datagen.seeding import rng_for
-    from strobenet.calibrate import (
+    from training.calibration import (
         CRITERIA,
         FSCORE_TAU,
         LEVELS,

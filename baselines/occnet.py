@@ -178,7 +178,7 @@ class ImageEncoder(nn.Module):
 class OccNet(nn.Module):
     """OccNet-C / OccNet-F for ``config.num_views`` views (see the module docstring).
 
-    ``forward(batch)`` is the training step of ``strobenet.training.train``: batch["rgb"]
+    ``forward(batch)`` is the training step of ``training.loop.train``: batch["rgb"]
     (B, V, 3, H, W) float32 in [0, 1] and the target occupancy of :meth:`targets`; returns
     {"loss": BCE, "accuracy", "iou"} (the last two on the training points, probability 0.5).
     """

@@ -37,7 +37,7 @@ def reconstruct_split(checkpoint: str | Path, data: str | Path, out: str | Path,
 
     from baselines.api import load_model
     from datagen.reader import MultiViewDataset
-    from strobenet.training import load_checkpoint
+    from training.loop import load_checkpoint
 
     if poses_per_instance is not None and poses_per_instance < 1:
         raise ValueError(f"poses_per_instance must be >= 1 or None, got {poses_per_instance}")

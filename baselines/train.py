@@ -5,7 +5,7 @@
 
 :func:`train_occnet` builds the items (``datagen.reader.MultiViewDataset``, training split,
 the profile's view mode and occupancy points per item), the network
-(``baselines.occnet.OccNet``) and hands both to ``strobenet.training.train``: Adam,
+(``baselines.occnet.OccNet``) and hands both to ``training.loop.train``: Adam,
 atomic resumable checkpoints read with ``weights_only=True``, ``losses.csv`` / ``losses.png``,
 NaN guard, CUDA when present. The run config saved in ``out/config.json`` and in every
 checkpoint holds the model config, the data (root, config hash, category), the whole
@@ -60,7 +60,7 @@ class OccNetProfile:
     calibrate_criterion: str = "fscore"
 
     def __post_init__(self) -> None:
-        from strobenet.calibrate import CRITERIA
+        from training.calibration import CRITERIA
 
         object.__setattr__(self, "image_size", tuple(int(v) for v in self.image_size))
         object.__setattr__(self, "betas", tuple(float(v) for v in self.betas))
@@ -169,7 +169,7 @@ def train_occnet(run: OccNetRun, out: str | Path, *, resume: bool = False, progr
     import torch
 
     from baselines.occnet import OccNet, OccNetConfig
-    from strobenet.training import TrainConfig, train
+    from training.loop import TrainConfig, train
 
     profile = profile or OccNetProfile.load(run.profile)
     if run.seed is not None:

@@ -18,7 +18,7 @@ import torch
 from strobenet.config import StrobeNetConfig
 from strobenet.model import StrobeNet
 from strobenet.reconstruction import Reconstruction
-from strobenet.training import CHECKPOINT_NAME, load_checkpoint, save_checkpoint
+from training.loop import CHECKPOINT_NAME, load_checkpoint, save_checkpoint
 
 #: ``format`` entry of a final model file (``model.pt``).
 MODEL_FORMAT = "strobenet-model-1"

@@ -1,4 +1,4 @@
-"""The surface level of a trained model's occupancy function, chosen on training instances.
+"""StrobeNet's mesh level, chosen on training instances with the shared rule (training.calibration).
 
 The paper meshes at probability 0.5. A model trained briefly (the ``cpu`` profile) is
 under-confident on thin parts: on the default laptop dataset its probability inside the
@@ -27,58 +27,16 @@ import numpy as np
 import torch
 
 from datagen.cli_common import user_errors
-from strobenet.config import CALIBRATE_CRITERIA
-
-#: Candidate surface levels (the paper's 0.5 among them).
-LEVELS = (0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5)
-#: Training items and uniform points per item the level is chosen on.
-DEFAULT_ITEMS = 16
-DEFAULT_POINTS = 20_000
-#: Criteria a level can be chosen by (see the module docstring).
-CRITERIA = CALIBRATE_CRITERIA
-#: F-score distance, NOCS units: about one mesh cell at 64^3 over the padded cube (1.1 / 63).
-FSCORE_TAU = 0.02
-#: Surface samples per mesh for the F-score.
-SURFACE_POINTS = 20_000
-
-
-def surface_fscore(mesh, truth_points: np.ndarray, tau: float = FSCORE_TAU, samples: int = SURFACE_POINTS,
-                   seed: int = 0) -> float:
-    """F-score at ``tau`` between ``mesh`` (area-uniform samples) and ``truth_points`` (samples of
-    the true surface): 0 for an empty mesh. Nearest neighbours by KD-tree (scipy)."""
-    import trimesh
-    from scipy.spatial import cKDTree
-
-    if len(mesh.faces) == 0 or mesh.area <= 0:
-        return 0.0
-    points = trimesh.sample.sample_surface(mesh, samples, seed=seed)[0]
-    precision = float((cKDTree(truth_points).query(points)[0] < tau).mean())
-    recall = float((cKDTree(points).query(truth_points)[0] < tau).mean())
-    return 0.0 if precision + recall == 0 else 2 * precision * recall / (precision + recall)
-
-
-def level_scores(values: np.ndarray, truth: np.ndarray, grid: np.ndarray, box, surface: np.ndarray,
-                 tau: float = FSCORE_TAU, seed: int = 0, levels=LEVELS) -> tuple[list[float], list[float]]:
-    """(IoU, F-score) of one item at each of ``levels`` (default :data:`LEVELS`, probabilities):
-    ``values`` (N,) at query points whose true occupancy is ``truth`` (N,) bool, ``grid`` (X, Y, Z)
-    at the nodes of ``box``, meshed for the F-score against the true-surface samples ``surface``.
-    ``values``, ``grid`` and ``levels`` share one scale (a model meshing logits passes logit levels)."""
-    from datagen.meshing import iso_surface
-    from strobenet.evaluate import iou
-
-    ious = [iou(values > level, truth) for level in levels]
-    fscores = [surface_fscore(iso_surface(grid, *box, level), surface, tau, seed=seed) for level in levels]
-    return ious, fscores
-
-
-def choose_level(iou_sums, fscore_sums, count: int, criterion: str) -> dict:
-    """The mean scores over ``count`` items and the level of the best ``criterion`` mean (the
-    lowest such level on ties), as ``calibrate_*`` results report them."""
-    scores = {"iou": np.asarray(iou_sums, dtype=float) / max(count, 1),
-              "fscore": np.asarray(fscore_sums, dtype=float) / max(count, 1)}
-    return {"levels": list(LEVELS), "criterion": criterion, "best": float(LEVELS[int(np.argmax(scores[criterion]))]),
-            "iou": [round(float(v), 4) for v in scores["iou"]],
-            "fscore": [round(float(v), 4) for v in scores["fscore"]]}
+from training.calibration import (
+    CRITERIA,
+    DEFAULT_ITEMS,
+    DEFAULT_POINTS,
+    FSCORE_TAU,
+    LEVELS,
+    SURFACE_POINTS,
+    choose_level,
+    level_scores,
+)
 
 
 def calibrate_threshold(model, dataset, category: str, views: int = 2, items: int = DEFAULT_ITEMS,

@@ -16,10 +16,10 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, field, fields, replace
 
+from training.calibration import CRITERIA as CALIBRATE_CRITERIA  # what can choose the mesh level
+
 #: Joint types the network can move (``datagen.kinematics.JOINT_TYPES``).
 JOINT_TYPES = ("revolute", "prismatic")
-#: What can choose the mesh level after training (``strobenet.calibrate``): surface F-score or IoU.
-CALIBRATE_CRITERIA = ("fscore", "iou")
 
 
 @dataclass(frozen=True)
@@ -249,7 +249,7 @@ class Profile:
     occupancy_points: query points per shape per item (canonical and posed each; 0 = all stored);
     stage1_steps/end_to_end_steps: optimiser steps (or ``*_epochs``: passes over the items);
     batch_size: items per step (end_to_end_batch_size for the end-to-end stage, None = the same);
-    lr; betas; lr_schedule: constant | cosine (per stage, to 5% of lr; see strobenet.training);
+    lr; betas; lr_schedule: constant | cosine (per stage, to 5% of lr; see training.loop);
     grad_clip (None = off); log_every/checkpoint_every: steps;
     mode: same_pose | stroboscope (the paper's: each view its own articulation);
     calibrate_items: after training, choose the mesh surface level on this many training items

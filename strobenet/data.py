@@ -11,7 +11,7 @@ choice it reuses) and
   than the network on this 2-core machine;
 - has ``virtual_epochs`` copies of every (instance, pose) item, item ``i`` of copy ``e``
   choosing its views and occupancy points with epoch ``e``, so the epoch-free,
-  resumable sampler of :mod:`strobenet.training` sees fresh view combinations while
+  resumable sampler of :mod:`training.loop` sees fresh view combinations while
   every index still names one exact item.
 
 Items (numpy, collated into tensors by DataLoader): rgb (Q, 3, H, W) float32 [0, 1];

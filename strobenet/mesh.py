@@ -20,7 +20,7 @@ import trimesh
 
 from datagen.frames import JointLabel, articulate_points, repose_labels
 from datagen.meshing import box_grid, iso_surface
-from datagen.procedural.asset import urdf_joint
+from datagen.urdf_writer import urdf_joint
 
 #: Part colours (RGB 0-255) by part id; 0 = background. Cycled for more parts.
 PART_COLORS = np.array([[90, 90, 90], [66, 135, 245], [245, 130, 48], [60, 180, 75], [230, 25, 75],

@@ -9,7 +9,7 @@
 3. The union over views (any number, order-free) averaged into a grid
    (:func:`strobenet.ifnet.voxelize`), and :class:`strobenet.ifnet.IFNet` -> occupancy.
 
-``forward(batch)`` returns the loss dict the shared harness (:mod:`strobenet.training`) needs;
+``forward(batch)`` returns the loss dict the shared harness (:mod:`training.loop`) needs;
 ``infer`` / ``reconstruct`` run it on images (see :mod:`strobenet.reconstruction`).
 Training has two stages (``set_stage``): 1 = stage 1 alone (the 2D losses and the canonical
 point loss; stage 2 frozen and not run), 2 = end to end (every loss).

@@ -75,7 +75,7 @@ def measure_profile(name: str, steps: int = 5, checkpoint: str | None = None, ca
 
     from strobenet.config import load_strobenet_profile
     from strobenet.model import StrobeNet
-    from strobenet.training import init_distributed, move_to, select_device
+    from training.loop import init_distributed, move_to, select_device
 
     profile = load_strobenet_profile(name)
     dist_info = init_distributed()
@@ -107,7 +107,7 @@ def measure_profile(name: str, steps: int = 5, checkpoint: str | None = None, ca
             trained = torch.nn.parallel.DistributedDataParallel(
                 model, device_ids=[dev.index] if dev.type == "cuda" else None)
         optimizer = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=1e-5)
-        share = dist_info.share(batch_size)  # the profile's batch is global (strobenet/training.py)
+        share = dist_info.share(batch_size)  # the profile's batch is global (training/loop.py)
         batch = move_to(synthetic_batch(config, share, profile.views, points, generator), dev)
         times = []
         for i in range(steps + 1):

@@ -8,7 +8,7 @@ Run folder layout::
     OUT/model.pt              the final model (weights + config), what ``reconstruct`` loads
 
 Killed at any point, the same command with ``--resume`` continues: a finished stage is
-reloaded, an unfinished one resumes from its checkpoint (``strobenet.training``). Also
+reloaded, an unfinished one resumes from its checkpoint (``training.loop``). Also
 works under ``torchrun --nproc-per-node N -m strobenet.train ...`` (DDP; rank 0 writes).
 """
 
@@ -25,7 +25,7 @@ import torch
 
 from datagen.cli_common import parse_assignments, user_errors
 from strobenet.config import CategorySpec, Profile, load_strobenet_profile
-from strobenet.training import CHECKPOINT_NAME, TrainConfig, train
+from training.loop import CHECKPOINT_NAME, TrainConfig, train
 
 STAGES = ("stage1", "end_to_end")
 #: The paper's ablations (its Table 3) as StrobeNetConfig overrides.

@@ -20,6 +20,8 @@ import trimesh
 from trimesh.exchange.obj import export_obj
 
 from datagen.kinematics import JOINT_TYPES
+from datagen.urdf_writer import urdf_joint
+from datagen.urdf_writer import urdf_vector as _vec
 
 #: Decimal digits written for OBJ vertices and URDF numbers: 1e-8 m is far below
 #: any render resolution and keeps files deterministic and compact.
@@ -84,33 +86,6 @@ class AssetSpec:
         for part in self.parts:
             if len(part.mesh.faces) == 0 or not part.mesh.is_watertight:
                 raise ValueError(f"{self.name}: part {part.name!r} mesh is empty or not watertight")
-
-
-def _num(x: float) -> str:
-    """URDF numbers: shortest repr that round-trips exactly (limits must contain the
-    manifest's ranges to the last bit: 90 degrees written as 1.5707963 would not)."""
-    return repr(float(x))
-
-
-def _vec(v) -> str:
-    return " ".join(_num(x) for x in v)
-
-
-def urdf_joint(name: str, type_: str, parent: str, child: str, origin, axis, lower: float, upper: float
-               ) -> list[str]:
-    """The lines of one URDF ``<joint>``: ``origin`` (3,) the child frame in the parent's (identity
-    rotation), ``axis`` (3,) normalised here, limits in the joint's unit (radians / metres)."""
-    axis = np.asarray(axis, dtype=np.float64)
-    axis = axis / max(np.linalg.norm(axis), 1e-12)
-    return [
-        f'  <joint name={quoteattr(name)} type="{type_}">',
-        f"    <parent link={quoteattr(parent)}/>",
-        f"    <child link={quoteattr(child)}/>",
-        f'    <origin xyz="{_vec(origin)}" rpy="0 0 0"/>',
-        f'    <axis xyz="{_vec(axis)}"/>',
-        f'    <limit lower="{_num(lower)}" upper="{_num(upper)}" effort="10" velocity="1"/>',
-        "  </joint>",
-    ]
 
 
 def write_asset(spec: AssetSpec, folder: str | Path) -> Path:

@@ -7,7 +7,7 @@ import sys
 
 import pytest
 
-from strobenet.training import load_checkpoint
+from training.loop import load_checkpoint
 
 
 @pytest.mark.slow

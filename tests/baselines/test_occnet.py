@@ -12,7 +12,7 @@ from baselines.occnet import OccNet, OccNetConfig, ViewCountError
 from baselines.train import OccNetProfile, OccNetRun, ResampledItems, training_items
 from datagen.occupancy import inside_parts
 from datagen.reader import MultiViewDataset, open_dataset
-from strobenet.training import TrainConfig, train
+from training.loop import TrainConfig, train
 
 
 def _batch(B=2, V=2, N=64, H=24, W=32):

@@ -9,7 +9,7 @@ from click.testing import CliRunner
 from baselines.cli import main
 from baselines.train import OccNetProfile
 from datagen.reader import open_dataset
-from strobenet.training import load_checkpoint
+from training.loop import load_checkpoint
 
 
 def test_smoke_training_writes_a_resumable_checkpoint_with_its_provenance(smoke_run):

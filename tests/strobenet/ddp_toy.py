@@ -4,7 +4,7 @@ import sys
 
 import torch
 
-from strobenet.training import TrainConfig, train
+from training.loop import TrainConfig, train
 
 sys.path.insert(0, __file__.rsplit("/", 1)[0])
 from test_training import Line, Points  # noqa: E402

@@ -10,8 +10,9 @@ from click.testing import CliRunner
 
 import strobenet.evaluate
 from strobenet.api import load_model
-from strobenet.calibrate import CRITERIA, LEVELS, calibrate_threshold, surface_fscore
+from strobenet.calibrate import calibrate_threshold
 from strobenet.cli import main
+from training.calibration import CRITERIA, LEVELS, surface_fscore
 
 
 class FixedOccupancy:

@@ -137,7 +137,7 @@ def test_wrong_checkpoints_are_refused(photos, bad_files, tmp_path, name, messag
 
 
 def test_a_harness_checkpoint_of_another_method_is_refused(photos, tmp_path):
-    from strobenet.training import save_checkpoint
+    from training.loop import save_checkpoint
 
     save_checkpoint(tmp_path / "occnet.pt", {"model": {}, "config": {"train": {}, "method": "occnet-c"}, "step": 1})
     result = CliRunner().invoke(main, ["reconstruct", "--checkpoint", str(tmp_path / "occnet.pt"), photos[0][0],

@@ -7,7 +7,7 @@ from click.testing import CliRunner
 from strobenet.api import load_model
 from strobenet.cli import main
 from strobenet.config import load_strobenet_profile
-from strobenet.training import load_checkpoint
+from training.loop import load_checkpoint
 
 
 def test_smoke_run_writes_stages_model_and_config(smoke_run):

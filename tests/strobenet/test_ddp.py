@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from strobenet.training import load_checkpoint
+from training.loop import load_checkpoint
 
 SCRIPT = Path(__file__).with_name("ddp_toy.py")
 

@@ -4,7 +4,7 @@ import pytest
 import torch
 from torch import nn
 
-from strobenet.training import (
+from training.loop import (
     NonFiniteLossError,
     StepBatchSampler,
     TrainConfig,
@@ -96,7 +96,7 @@ def test_corrupt_checkpoint_is_a_clear_error(tmp_path):
 
 
 def test_step_sampler_is_a_function_of_step_and_rank():
-    from strobenet.training import DistInfo
+    from training.loop import DistInfo
 
     full = list(StepBatchSampler(100, 4, 10, seed=3))
     tail = list(StepBatchSampler(100, 4, 10, start=6, seed=3))
