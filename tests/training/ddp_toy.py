@@ -7,7 +7,7 @@ import torch
 from training.loop import TrainConfig, train
 
 sys.path.insert(0, __file__.rsplit("/", 1)[0])
-from test_training import Line, Points  # noqa: E402
+from test_loop import Line, Points  # noqa: E402
 
 if __name__ == "__main__":
     out, steps = sys.argv[1], int(sys.argv[2])
