@@ -76,6 +76,17 @@ def sample_surface(mesh: trimesh.Trimesh | None, count: int, rng: np.random.Gene
 
     Raises :class:`EmptyPredictionError` for None, a mesh without faces, or zero area.
     """
+    return sample_surface_faces(mesh, count, rng)[0]
+
+
+def sample_surface_faces(mesh: trimesh.Trimesh | None, count: int, rng: np.random.Generator
+                         ) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`sample_surface` and the face each point lies on: ((count, 3) float64, (count,) int64).
+
+    Faces are drawn with probability proportional to their area, then a point uniform in the
+    face (barycentric coordinates folded back into the triangle), so the density per unit area
+    is the same everywhere; the draws from ``rng`` are those of :func:`sample_surface`.
+    """
     if isinstance(count, bool) or not isinstance(count, int | np.integer) or count < 1:
         raise ValueError(f"expected a positive number of points, got {count!r}")
     if mesh is None or len(mesh.faces) == 0:
@@ -90,7 +101,8 @@ def sample_surface(mesh: trimesh.Trimesh | None, count: int, rng: np.random.Gene
     flip = u + v > 1.0
     u[flip], v[flip] = 1.0 - u[flip], 1.0 - v[flip]
     tri = triangles[faces]
-    return tri[:, 0] + u[:, None] * (tri[:, 1] - tri[:, 0]) + v[:, None] * (tri[:, 2] - tri[:, 0])
+    points = tri[:, 0] + u[:, None] * (tri[:, 1] - tri[:, 0]) + v[:, None] * (tri[:, 2] - tri[:, 0])
+    return points, faces.astype(np.int64)
 
 
 def mesh_chamfer(pred: trimesh.Trimesh | None, gt: trimesh.Trimesh, n_points: int = DEFAULT_CHAMFER_POINTS, *,

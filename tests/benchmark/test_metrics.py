@@ -11,12 +11,16 @@ from benchmark.metrics import (
     chamfer_distance,
     mesh_chamfer,
     sample_surface,
+    sample_surface_faces,
     score_prediction,
     score_shape,
     target_samples,
 )
 from benchmark.metrics.chamfer import EmptyPredictionError
 from benchmark.metrics.iou import inside, iou, winding_number
+from benchmark.metrics.joints import axis_error_deg, line_distance, score_joints, state_error
+from benchmark.metrics.parts import face_parts_from_vertices, part_chamfer
+from datagen.frames import JointLabel
 
 UNIT = ((0.0, 0.0, 0.0), (1.0, 1.0, 1.0))
 R = 0.25  # sphere radius, NOCS units
@@ -196,12 +200,36 @@ def test_chamfer_grows_with_the_offset():
 
 
 def test_surface_samples_are_uniform_by_area():
-    # Two unit squares, one 4x the area of the other: 80% of the samples land on the big one.
-    big = box((0, 0, 0), (2, 2, 0.0001))
-    points = sample_surface(big, 40_000, np.random.default_rng(14))
-    assert np.all(points >= -1e-9) and np.all(points <= 2 + 1e-9)
-    share = np.mean(points[:, 0] < 1.0)
-    assert share == pytest.approx(0.5, abs=0.01)
+    # Two disjoint triangles of area 1 and 4: 20% / 80% of the samples (a sampler that picks
+    # faces uniformly gives 50 / 50; a symmetric shape could not tell the two apart).
+    small = np.array([[0, 0, 0], [2, 0, 0], [0, 1, 0]], float)                # area 1
+    big = np.array([[0, 0, 1], [4, 0, 1], [0, 2, 1]], float)                  # area 4
+    mesh = trimesh.Trimesh(np.concatenate([small, big]), [[0, 1, 2], [3, 4, 5]], process=False)
+    points, faces = sample_surface_faces(mesh, 40_000, np.random.default_rng(14))
+    # binomial std sqrt(0.8 * 0.2 / 40k) = 0.002
+    assert np.mean(faces == 1) == pytest.approx(0.8, abs=0.01)
+    assert np.array_equal(faces == 1, points[:, 2] == 1.0)
+    # every point inside its triangle (x / a + y / b <= 1), and uniform within it: the corner
+    # triangle cut at half the legs holds a quarter of the area, so a quarter of the points
+    for face, (a, b) in ((0, (2, 1)), (1, (4, 2))):
+        x, y = points[faces == face, 0], points[faces == face, 1]
+        assert np.all((x >= 0) & (y >= 0) & (x / a + y / b <= 1 + 1e-12))
+        assert np.mean(x / a + y / b <= 0.5) == pytest.approx(0.25, abs=0.015)
+    np.testing.assert_array_equal(sample_surface(mesh, 100, np.random.default_rng(3)),
+                                  sample_surface_faces(mesh, 100, np.random.default_rng(3))[0])
+
+
+@pytest.mark.parametrize("r", [0.5, 0.8])
+def test_reported_chamfer_of_concentric_spheres_is_pinned(r):
+    # Spheres of radius 1 and r about one centre: every point of either is 1 - r from the other,
+    # so CD-L2 = 2 (1 - r)^2 and CD-L1 = 1 - r, reported x1000 and x10 (METHOD.md).
+    truth, prediction = sphere((0.5, 0.5, 0.5), 1.0, 5), sphere((0.5, 0.5, 0.5), r, 5)
+    config = MetricsConfig(2000, 50_000)
+    target = target_samples(truth, ((-0.6,) * 3, (1.6,) * 3), config, rng=np.random.default_rng(0))
+    score = score_prediction(prediction, target, config, rng=np.random.default_rng(1))
+    # sampling and tessellation (subdivision 5: chords ~0.03 long) move it by ~0.2%
+    assert score.cd == pytest.approx(1000 * 2 * (1 - r) ** 2, rel=0.01)
+    assert score.cd_l1 == pytest.approx(10 * (1 - r), rel=0.01)
 
 
 # ------------------------------------------------------------------ meshing
@@ -222,3 +250,110 @@ def test_marching_cubes_closes_shapes_that_touch_the_volume():
 def test_occupancy_grid_of_a_mesh_uses_winding_numbers():
     grid = occupancy_grid(box((0.25, 0.25, 0.25), (0.75, 0.75, 0.75)), UNIT, 5)
     assert grid[2, 2, 2] == 1.0 and grid[0, 0, 0] == 0.0 and grid.sum() == 1.0
+
+
+# ------------------------------------------------------------------ parts
+def two_part_shape(radii, centres=((0.25, 0.5, 0.5), (0.75, 0.5, 0.5))):
+    """Two balls (part 1, part 2) as one mesh and the part id of each face."""
+    balls = [sphere(c, radius, 5) for c, radius in zip(centres, radii, strict=True)]
+    mesh = trimesh.util.concatenate(balls)
+    return mesh, np.repeat([1, 2], [len(b.faces) for b in balls])
+
+
+def test_part_chamfer_of_concentric_parts_is_pinned():
+    # part 1 predicted with radius 0.1 inside the true 0.2 (CD-L2 2 (0.1)^2 = 0.02, x1000 = 20),
+    # part 2 exact (only the sampling gap remains)
+    truth, truth_parts = two_part_shape((0.2, 0.2))
+    prediction, prediction_parts = two_part_shape((0.1, 0.2))
+    config = MetricsConfig(2000, 60_000)
+    target = target_samples(truth, UNIT, config, rng=np.random.default_rng(0), face_parts=truth_parts)
+    assert set(np.unique(target.surface_parts)) == {1, 2}
+    score = score_prediction(prediction, target, config, rng=np.random.default_rng(1), pred_parts=prediction_parts)
+    assert score.parts[1] == pytest.approx(20.0, rel=0.02)
+    assert score.parts[2] < 0.05
+    # the points are labelled by the PREDICTED part: swapped labels compare each ball with the other
+    swapped = score_prediction(prediction, target, config, rng=np.random.default_rng(1),
+                               pred_parts=3 - prediction_parts)
+    assert swapped.parts[1] > 200 and swapped.parts[2] > 200
+    # a part the prediction has no face of has no distance
+    one = score_prediction(prediction, target, config, rng=np.random.default_rng(1),
+                           pred_parts=np.ones_like(prediction_parts))
+    assert one.parts[2] is None and one.parts[1] > 20
+    assert score_prediction(prediction, target, config, rng=np.random.default_rng(1)).parts is None
+
+
+def test_part_chamfer_matches_chamfer_on_each_label():
+    rng = np.random.default_rng(2)
+    a, b = rng.uniform(size=(300, 3)), rng.uniform(size=(200, 3))
+    la, lb = rng.integers(1, 3, 300), rng.integers(1, 3, 200)
+    out = part_chamfer(a, la, b, lb, [1, 2])
+    for part in (1, 2):
+        assert out[part].l2 == pytest.approx(naive_chamfer(a[la == part], b[lb == part])[0], rel=1e-12)
+    with pytest.raises(ValueError, match="no surface point of part 3"):
+        part_chamfer(a, la, b, lb, [3])
+    with pytest.raises(ValueError, match="one part id per point"):
+        part_chamfer(a, la[:5], b, lb, [1])
+
+
+def test_face_parts_follow_most_of_their_vertices():
+    faces = np.array([[0, 1, 2], [1, 2, 3], [0, 3, 4], [2, 3, 4]])
+    vertex_parts = np.array([1, 2, 2, 1, 3])
+    # majority 2; majority 2 (1, 2 -> 2, 2); majority 1; all differ -> the first vertex's
+    assert face_parts_from_vertices(faces, vertex_parts).tolist() == [2, 2, 1, 2]
+
+
+# ------------------------------------------------------------------ joints
+def rotated(axis, about, degrees):
+    return trimesh.transformations.rotation_matrix(np.radians(degrees), about)[:3, :3] @ np.asarray(axis, float)
+
+
+@pytest.mark.parametrize("degrees", [0.0, 5.0, 30.0, 89.0])
+def test_the_axis_error_is_the_angle_between_the_axis_lines(degrees):
+    axis = rotated((1, 0, 0), (0, 0, 1), degrees)
+    assert axis_error_deg(axis, (1, 0, 0)) == pytest.approx(degrees, abs=1e-6)
+    assert axis_error_deg(-axis, (1, 0, 0)) == pytest.approx(degrees, abs=1e-6)  # sign-agnostic
+    assert axis_error_deg(3 * axis, (1, 0, 0)) == pytest.approx(degrees, abs=1e-6)  # unit or not
+    assert axis_error_deg((0, 1, 0), (1, 0, 0)) == pytest.approx(90.0)
+
+
+def test_the_pivot_error_is_the_distance_between_the_axis_lines():
+    # line 1: the x axis; line 2 along y through (3, 5, 0.2): skew, 0.2 apart, although the two
+    # stored points are ~5.8 apart (a point distance would say so)
+    assert line_distance((0, 0, 0), (1, 0, 0), (3, 5, 0.2), (0, 1, 0)) == pytest.approx(0.2)
+    # line 2 along (0, 1, 1) through (3, 0, 0.2): the common normal is (0, -1, 1) / sqrt(2)
+    assert line_distance((0, 0, 0), (1, 0, 0), (3, 0, 0.2), (0, 1, 1)) == pytest.approx(0.2 / np.sqrt(2))
+    # sliding either point along its own line changes nothing
+    assert line_distance((-4, 0, 0), (1, 0, 0), (3, 2, 2.2), (0, 1, 1)) == pytest.approx(0.2 / np.sqrt(2))
+    # parallel (either direction): the distance from p2 to line 1
+    assert line_distance((0, 0, 0), (1, 0, 0), (7, 0.3, 0.4), (-1, 0, 0)) == pytest.approx(0.5)
+    assert line_distance((0, 0, 0), (1, 0, 0), (7, 0, 0), (1, 0, 0)) == 0.0
+    with pytest.raises(ValueError, match="zero length"):
+        line_distance((0, 0, 0), (0, 0, 0), (1, 0, 0), (1, 0, 0))
+
+
+def test_joint_state_errors_are_degrees_or_nocs_units():
+    assert state_error(0.3, 0.1, "revolute") == pytest.approx(np.degrees(0.2))
+    assert state_error(-0.1, 0.1, "revolute") == pytest.approx(np.degrees(0.2))  # a flipped direction shows
+    assert state_error(0.05, 0.02, "prismatic") == pytest.approx(0.03)
+    with pytest.raises(ValueError, match="Unknown joint type 'ball'"):
+        state_error(0, 0, "ball")
+
+
+def test_score_joints_pairs_each_true_joint_with_its_estimate():
+    def label(name, kind, pivot, axis):
+        return JointLabel(name, kind, np.asarray(pivot, float), np.asarray(axis, float), 0.0, 1, 2)
+
+    truth = [label("lid", "revolute", (0.5, 0.2, 0.5), (1, 0, 0)), label("slide", "prismatic", (0.5, 0.5, 0.5),
+                                                                         (0, 0, 1))]
+    tilted = rotated((1, 0, 0), (0, 1, 0), 10.0)
+    predicted = [label("lid", "revolute", (0.9, 0.25, 0.5), tilted), label("slide", "prismatic", (0, 0, 0), (0, 0, -1))]
+    errors = score_joints(predicted, [0.1, 0.04], truth, [0.3, 0.01], diagonal=0.5)
+    lid, slide = errors["lid"], errors["slide"]
+    assert lid.axis_deg == pytest.approx(10.0) and lid.state == pytest.approx(np.degrees(0.2))
+    # both lines lie in planes y = const (0.2 and 0.25): 0.05 apart, wherever the pivots sit on them
+    assert lid.pivot == pytest.approx(0.05) and lid.state_m is None
+    assert slide.axis_deg == pytest.approx(0.0) and slide.pivot is None
+    assert slide.state == pytest.approx(0.03) and slide.state_m == pytest.approx(0.015)
+    assert score_joints(predicted, None, truth, [0.3, 0.01], 0.5)["lid"].state is None
+    with pytest.raises(ValueError, match=r"expected 2 predicted joint\(s\) \(lid, slide\), got 1"):
+        score_joints(predicted[:1], None, truth, [0.3, 0.01], 0.5)
