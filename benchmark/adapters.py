@@ -7,14 +7,17 @@ gives them: a list of ``{"rgb": (3, H, W) float32 in [0, 1]}``):
 - ``strobenet``: ``strobenet.train.train_strobenet(data, category, views, profile, out, ...)``
   writes ``out/model.pt``; ``strobenet.api.load_model(path)`` gives a model whose
   ``reconstruct(views)`` returns a reconstruction with ``mesh_canonical`` (NOCS frame), the
-  estimated ``joints`` and per-view joint values ``view_values``; ``repose(values)`` moves the
-  mesh (rigid skinning). Setting ``input`` scores the mesh re-posed to the FIRST view's
-  estimated joint values (the paper's Table 2 protocol).
+  estimated ``joints`` (stage 1's joint aggregation, at the canonical articulation), per-view
+  joint values ``view_values`` and the part of each mesh vertex ``vertex_parts`` (from the part
+  logits of the canonical points); ``repose(values)`` moves the mesh (rigid skinning, same faces).
+  Setting ``input`` scores the mesh re-posed to the FIRST view's estimated joint values (the
+  paper's Table 2 protocol). The prediction carries the joints, the first view's joint values
+  and each face's part (most of its vertices'), for the joint and part metrics.
 - ``occnet-c`` / ``occnet-f``: ``baselines.train.train_occnet(OccNetRun(...), out)`` writes
   ``out/checkpoint.pt`` (and ``out/calibration.json``, the mesh level chosen on training items,
   where the profile asks for it); ``baselines.api.load_model(path)`` gives a model with
   ``num_views`` (the only view count it accepts), ``level`` and ``reconstruct(views)`` -> mesh
-  (NOCS frame).
+  (NOCS frame). OccNets predict no joints and no parts: those metrics are absent from their reports.
 
 With ``TrainData.processes`` above 1 an adapter trains through the package's own training
 command under ``torchrun`` (``python -m torch.distributed.run --standalone --nproc-per-node N
@@ -36,6 +39,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import ClassVar
 
+import numpy as np
+
 from benchmark.methods import (
     Method,
     MethodUnavailableError,
@@ -45,6 +50,7 @@ from benchmark.methods import (
     make_dataclass_config,
     register_method,
 )
+from benchmark.metrics.parts import face_parts_from_vertices
 from datagen.categories import load_profile
 
 #: Paper ablations the StrobeNet adapter knows (``--ablation``); the package must support them.
@@ -142,6 +148,8 @@ class StrobeNetAdapter(PackageAdapter):
     issue = "issue 4 (strobenet)"
     profile_package = "strobenet"
     ablations = STROBENET_ABLATIONS
+    predicts_joints = True
+    predicts_parts = True
     description = "StrobeNet (ICCV 2021), any number of views"
 
     def fit(self, train_data: TrainData, config: AdapterConfig, out_dir: Path) -> None:
@@ -180,7 +188,9 @@ class StrobeNetAdapter(PackageAdapter):
             mesh = rec.repose(list(rec.view_values[0]))
         else:
             mesh = rec.mesh_canonical
-        return Prediction(mesh=mesh, joints=list(rec.joints), extras={"vertex_parts": rec.vertex_parts})
+        parts = face_parts_from_vertices(mesh.faces, rec.vertex_parts) if len(mesh.faces) else None
+        return Prediction(mesh=mesh, parts=parts, joints=list(rec.joints), joint_values=np.asarray(rec.view_values[0]),
+                          extras={"vertex_parts": rec.vertex_parts})
 
 
 class OccNetAdapter(PackageAdapter):

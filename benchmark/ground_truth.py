@@ -87,6 +87,19 @@ def merge(meshes: list[trimesh.Trimesh]) -> trimesh.Trimesh:
     return trimesh.Trimesh(np.concatenate(vertices), np.concatenate(faces), process=False)
 
 
+def face_parts(meshes: list[trimesh.Trimesh]) -> np.ndarray:
+    """(F,) int64 part id (1 = base ...) of each face of :func:`merge` of ``meshes`` (part ids 1..P in order)."""
+    return np.repeat(np.arange(1, len(meshes) + 1, dtype=np.int64), [len(m.faces) for m in meshes])
+
+
+def target_parts(record: InstanceRecord, setting: str, t: int) -> tuple[trimesh.Trimesh, np.ndarray]:
+    """:func:`target_mesh` and the part id of each of its faces."""
+    if setting not in SETTINGS:
+        raise ValueError(f"Unknown setting {setting!r}. Valid values are: {', '.join(SETTINGS)}")
+    meshes = canonical_part_meshes(record) if setting == "canonical" else posed_part_meshes(record, t)
+    return merge(meshes), face_parts(meshes)
+
+
 def canonical_mesh(record: InstanceRecord) -> trimesh.Trimesh:
     """The whole instance at the canonical articulation, NOCS frame."""
     return merge(canonical_part_meshes(record))

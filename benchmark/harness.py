@@ -12,6 +12,14 @@
 3. per eval view count, every test sample scored (:mod:`benchmark.evaluate`), one run report
    written (``reports_dir/runs/<run id>.json``), and the leaderboard updated.
 
+With ``eval_data`` (``--eval-data DIR``) the fits are made on the training data as always and
+scored on DIR's test split instead (say, a dataset rendered from real assets with ``datagen
+render --source``): DIR's shards are checked the same way, and a DIR whose category, parts,
+joints (name, type, parent, child, unit, canonical value) or image size differ from the training
+data's is refused naming the field (:func:`check_eval_data`). The report records both datasets
+(``dataset``, ``eval_dataset``) with their origin (procedural, or the ``--source`` they were
+rendered from); the leaderboard keeps such runs apart from the in-distribution ones.
+
 Killed at any point, the same call resumes: finished fits are reused, and so is every eval
 view count that already has a complete report of the same fit (its key and finish date), data,
 code version, setting, seed and categories (:func:`find_reusable_report`); ``reevaluate=True``
@@ -30,7 +38,7 @@ from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
-from benchmark.evaluate import SampleResult, evaluate_category, summarize
+from benchmark.evaluate import JOINT_MEANS, SampleResult, evaluate_category, summarize
 from benchmark.leaderboard import LEADERBOARD_NAME, update_leaderboard
 from benchmark.methods import Method, TrainData, get_method
 from benchmark.profiles import Profile, load_profile
@@ -131,6 +139,7 @@ class RunConfig:
     setting: "canonical" | "input"; views: training view count (None for methods that do not
     train on views); eval_views: view counts to evaluate (None: ``views``, or 1);
     profile: benchmark profile name; data: dataset folder (None: render the profile's);
+    eval_data: the dataset whose test split is scored (None: that of ``data``);
     data_cache / runs_dir / reports_dir: folders for rendered data, fits, reports;
     seed: global seed (>= 0); ablation: a paper ablation the method supports, or None;
     method_options: overrides of the method's config fields; verify: full ``datagen verify``;
@@ -146,6 +155,7 @@ class RunConfig:
     eval_views: tuple[int, ...] | None = None
     profile: str = "cpu"
     data: Path | None = None
+    eval_data: Path | None = None
     data_cache: Path = Path("data/benchmark")
     runs_dir: Path = Path("runs/benchmark")
     reports_dir: Path = Path("reports")
@@ -187,6 +197,66 @@ def check_shards(dataset: Dataset, categories: list[str]) -> None:
         if sha256_of(path) != shard.sha256:
             raise DatasetError(f"{path}: sha256 differs from the manifest's (corrupt or edited shard); "
                                f"run `datagen verify {dataset.root}`")
+
+
+#: Fields of a category's manifest entry per joint that must agree between the training data and
+#: ``--eval-data`` (the joint ranges may differ: real assets have their own limits).
+JOINT_FIELDS = ("name", "type", "parent", "child", "unit", "canonical")
+
+
+def check_eval_data(train: Dataset, evaluation: Dataset, categories: list[str]) -> None:
+    """Refuse ``evaluation`` (``--eval-data``) where scoring a fit made on ``train`` would be
+    meaningless: a category missing, other parts or joints, another image size. The ValueError
+    names the manifest field, the two values and both datasets."""
+    def refuse(field: str, mine, theirs) -> None:
+        raise ValueError(f"--eval-data {evaluation.root}: field '{field}' is {theirs!r}, but the training data "
+                         f"{train.root} has {mine!r}; a fit scored on it would be meaningless")
+
+    for name in ("width", "height"):
+        if train.config.get(name) != evaluation.config.get(name):
+            refuse(f"config.{name}", train.config.get(name), evaluation.config.get(name))
+    for category in categories:
+        if category not in evaluation.categories:
+            raise ValueError(f"--eval-data {evaluation.root}: field 'categories': no category {category!r} (it has "
+                             f"{', '.join(evaluation.categories) or 'none'}), the fit's category in {train.root}")
+        mine, theirs = train.category_info(category), evaluation.category_info(category)
+        if list(mine["parts"]) != list(theirs["parts"]):
+            refuse(f"categories.{category}.parts", list(mine["parts"]), list(theirs["parts"]))
+        if len(mine["joints"]) != len(theirs["joints"]):
+            refuse(f"categories.{category}.joints", [j["name"] for j in mine["joints"]],
+                   [j["name"] for j in theirs["joints"]])
+        for k, (a, b) in enumerate(zip(mine["joints"], theirs["joints"], strict=True)):
+            for name in JOINT_FIELDS:
+                if not _same(a.get(name), b.get(name)):
+                    refuse(f"categories.{category}.joints[{k}].{name}", a.get(name), b.get(name))
+
+
+def _same(a, b) -> bool:
+    """Equal, numbers to 1e-9 relative (a canonical value read back from JSON)."""
+    numbers = all(isinstance(x, int | float) and not isinstance(x, bool) for x in (a, b))
+    return a == b or (numbers and abs(a - b) <= 1e-9 * max(1.0, abs(a)))
+
+
+def dataset_origin(dataset: Dataset) -> dict:
+    """What ``dataset`` was rendered from (its manifest's config): kind "procedural" or "source"
+    (``datagen render --source``), the source and mapping paths, and the name of a category
+    derived from URDFs rendered without one."""
+    config = dataset.config
+    derived = config.get("derived_category")
+    return {"kind": "procedural" if config.get("source") is None else "source", "source": config.get("source"),
+            "mapping": config.get("mapping"), "derived_category": derived.get("name") if derived else None}
+
+
+def dataset_record(dataset: Dataset, manifest_sha: str) -> dict:
+    """A report's record of ``dataset`` (see the schema's ``dataset``)."""
+    return {"root": str(dataset.root), "manifest_sha256": manifest_sha, "format_version": dataset.format_version,
+            "config_hash": dataset.config_hash, "origin": dataset_origin(dataset)}
+
+
+def images_per_sample(dataset: Dataset, view_mode: str) -> tuple[int, int, int]:
+    """(images a sample can draw its views from, poses, views per pose) of ``dataset``."""
+    poses, per_pose = (int(dataset.manifest["config"][k]) for k in ("poses", "views"))
+    return (poses * per_pose if view_mode == "stroboscope" else per_pose), poses, per_pose
 
 
 def verify_full(dataset: Dataset) -> None:
@@ -331,15 +401,23 @@ def run_benchmark(config: RunConfig, log: Callable[[str], None] = print) -> RunO
     check_shards(dataset, categories)
     if config.verify:
         verify_full(dataset)
+    scored = dataset
+    if config.eval_data is not None:
+        scored = open_dataset(config.eval_data)
+        check_eval_data(dataset, scored, categories)
+        check_shards(scored, categories)
+        if config.verify:
+            verify_full(scored)
     for category in categories:
-        if not dataset.instances(category, "test"):
-            raise DatasetError(f"{dataset.root}: category {category!r} has no test instances to evaluate")
+        if not scored.instances(category, "test"):
+            raise DatasetError(f"{scored.root}: category {category!r} has no test instances to evaluate")
     manifest_sha = sha256_of(dataset.manifest_path)
-    poses, per_pose = (int(dataset.manifest["config"][k]) for k in ("poses", "views"))
-    images = poses * per_pose if profile.view_mode == "stroboscope" else per_pose
-    if views is not None and views > images:
-        raise ValueError(f"--views {views}: the dataset {dataset.root} has {images} image(s) per training sample "
-                         f"({profile.view_mode} views of {poses} pose(s) x {per_pose} view(s))")
+    eval_sha = sha256_of(scored.manifest_path)
+    train_images, poses, per_pose = images_per_sample(dataset, profile.view_mode)
+    if views is not None and views > train_images:
+        raise ValueError(f"--views {views}: the dataset {dataset.root} has {train_images} image(s) per training "
+                         f"sample ({profile.view_mode} views of {poses} pose(s) x {per_pose} view(s))")
+    images, poses, per_pose = images_per_sample(scored, profile.view_mode)
 
     methods: dict[str, Method] = {}
     fits: dict[str, dict] = {}
@@ -366,8 +444,8 @@ def run_benchmark(config: RunConfig, log: Callable[[str], None] = print) -> RunO
                    "ablation": config.ablation, "fits": fits,
                    "fitted": {category: method.fitted for category, method in methods.items()}},
         "profile": profile.to_dict(), "code_version": code_version(),
-        "dataset": {"root": str(dataset.root), "manifest_sha256": manifest_sha,
-                    "format_version": dataset.format_version, "config_hash": dataset.config_hash},
+        "dataset": dataset_record(dataset, manifest_sha),
+        "eval_dataset": None if eval_sha == manifest_sha else dataset_record(scored, eval_sha),
         "setting": config.setting, "train_views": views, "units": dict(UNITS), "train_reused": reused,
         "hardware": hardware(), "seed": config.seed,
     }
@@ -386,7 +464,7 @@ def run_benchmark(config: RunConfig, log: Callable[[str], None] = print) -> RunO
             outcome.outcomes.append(update_leaderboard(board_path, report, path))  # in case a kill came between
             continue
         date = now_iso()
-        run_id = _run_id(cls.name, config, views, q, date, manifest_sha)
+        run_id = _run_id(cls.name, config, views, q, date, manifest_sha + eval_sha)
         path = Path(config.reports_dir) / "runs" / f"{run_id}.json"
         report = {**common, "run_id": run_id, "eval_views": q, "date": date}
         unsupported = [c for c, m in methods.items() if m.num_views_supported is not None
@@ -402,7 +480,7 @@ def run_benchmark(config: RunConfig, log: Callable[[str], None] = print) -> RunO
         if note is not None:
             log(note)
             report.update(status="unsupported", note=note, categories={},
-                          means={"cd": None, "cd_l1": None, "iou": None},
+                          means=dict.fromkeys(("cd", "cd_l1", "iou", *JOINT_MEANS)),
                           wall_time_s={"train": train_seconds, "eval": 0.0}, samples=[])
             write_report(report, path)
             outcome.reports.append((q, path, report))
@@ -410,9 +488,9 @@ def run_benchmark(config: RunConfig, log: Callable[[str], None] = print) -> RunO
         start = time.perf_counter()
         samples: list[SampleResult] = []
         for category in categories:
-            on_prediction = _gallery_writer(config, run_id, category, dataset, config.setting) if config.gallery \
+            on_prediction = _gallery_writer(config, run_id, category, scored, config.setting) if config.gallery \
                 else None
-            samples += evaluate_category(methods[category], dataset, category, config.setting, q, profile,
+            samples += evaluate_category(methods[category], scored, category, config.setting, q, profile,
                                          config.seed, log, on_prediction)
         per_category, means = summarize(samples)
         report.update(status="complete", categories=per_category, means=means,
@@ -436,9 +514,13 @@ REUSE_FIELDS = ("profile", "code_version", "setting", "train_views", "eval_views
 
 
 def _evaluation_identity(report: dict) -> tuple:
+    """What must match for a report to stand for another evaluation: method, fits, the training and the
+    scored data, the report's schema version (an older report lacks newer metrics) and REUSE_FIELDS."""
     method, dataset = report["method"], report["dataset"]
+    scored = report.get("eval_dataset") or dataset
     return (method["name"], method["config_hash"], method["ablation"], method.get("fits"),
-            dataset["manifest_sha256"], *(report[f] for f in REUSE_FIELDS), sorted(report["categories"]))
+            dataset["manifest_sha256"], scored["manifest_sha256"], report["schema_version"],
+            *(report[f] for f in REUSE_FIELDS), sorted(report["categories"]))
 
 
 def complete_reports(runs_dir: Path) -> Iterator[tuple[Path, dict]]:

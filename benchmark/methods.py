@@ -47,15 +47,21 @@ class Prediction:
     occupancy: points (N, 3) float64 -> (N,) bool or probabilities in [0, 1], or None;
         when given, IoU uses it and Chamfer uses the benchmark's marching-cubes mesh of it
         (unless ``mesh`` is given too).
-    parts: optional (F,) int part id per face of ``mesh`` (1 = base).
-    joints: optional estimated joints (NOCS frame, values relative to canonical).
-    Both None is an empty prediction: scored IoU 0 and the run's worst CD, counted as a failure.
+    parts: optional (F,) int part id per face of ``mesh`` (1 = base, 2..P the moving parts in
+        the category's order); scored by the part Chamfer.
+    joints: optional estimated joints at the canonical articulation (``JointLabel``, NOCS frame,
+        one per joint of the category in its order; value unused).
+    joint_values: optional (J,) float, the estimated joint values of the FIRST view's
+        articulation relative to canonical (radians / NOCS units), scored by the joint-state error.
+    mesh and occupancy both None is an empty prediction: scored IoU 0 and the run's worst CD,
+    counted as a failure.
     """
 
     mesh: trimesh.Trimesh | None = None
     occupancy: OccupancyFunction | None = None
     parts: np.ndarray | None = None
     joints: list[JointLabel] | None = None
+    joint_values: np.ndarray | None = None
     extras: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -63,6 +69,14 @@ class Prediction:
             raise ValueError(f"Prediction.mesh must be a trimesh.Trimesh or None, got {type(self.mesh).__name__}")
         if self.occupancy is not None and not callable(self.occupancy):
             raise ValueError("Prediction.occupancy must be a callable (points (N, 3) -> (N,)) or None")
+        if self.parts is not None:
+            faces = None if self.mesh is None else len(self.mesh.faces)
+            self.parts = np.asarray(self.parts, dtype=np.int64)
+            if faces is None or self.parts.shape != (faces,):
+                raise ValueError(f"Prediction.parts must hold one part id per face of mesh ({faces}), "
+                                 f"got shape {self.parts.shape}")
+        if self.joint_values is not None:
+            self.joint_values = np.asarray(self.joint_values, dtype=np.float64).reshape(-1)
 
     @property
     def empty(self) -> bool:
@@ -122,6 +136,9 @@ class Method(ABC):
         ablations: names of paper ablations it supports (``--ablation``).
         uses_images: False for baselines that ignore the views (``mean-shape``).
         setting_specific_fit: True when ``fit`` depends on the setting (so a fit is not shared).
+        predicts_joints / predicts_parts: whether its predictions carry joints (``joints``,
+            ``joint_values``) / part labels (``parts``); where False, reports give those metrics
+            as absent (null), not as zero or as failures.
     """
 
     name: ClassVar[str] = ""
@@ -130,6 +147,8 @@ class Method(ABC):
     ablations: ClassVar[tuple[str, ...]] = ()
     uses_images: ClassVar[bool] = True
     setting_specific_fit: ClassVar[bool] = False
+    predicts_joints: ClassVar[bool] = False
+    predicts_parts: ClassVar[bool] = False
     description: ClassVar[str] = ""
 
     @property

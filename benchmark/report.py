@@ -1,8 +1,9 @@
 """Run reports: one JSON file per (method, setting, train views, eval views) evaluation.
 
 Every report records what produced its numbers (method config and hash, code commit,
-dataset manifest checksum and format version, profile, seed, hardware, date) beside
-the numbers (per category mean/std/n/failures of CD, CD-L1 and IoU, and every
+the manifest checksum, format version and origin (procedural or ``--source``) of the training
+dataset and of the dataset scored, profile, seed, hardware, date) beside the numbers (per
+category mean/std/n/failures of CD, CD-L1, IoU, the joint errors and the part CD, and every
 sample's scores). Reports are validated against ``schemas/run_report.schema.json`` on
 write and on read, and written atomically (temporary file + ``os.replace``).
 """
@@ -20,10 +21,14 @@ from datetime import datetime, timezone
 from functools import cache
 from pathlib import Path
 
-SCHEMA_VERSION = "1.2"  # 1.1: method.fitted; 1.2: method.fits
+SCHEMA_VERSION = "1.3"  # 1.1: method.fitted; 1.2: method.fits; 1.3: joint and part metrics, eval_dataset, origins
 SCHEMA_DIR = Path(__file__).resolve().parent / "schemas"
 RUN_REPORT_SCHEMA = SCHEMA_DIR / "run_report.schema.json"
-UNITS = {"cd": "Chamfer-L2 x1000, NOCS units squared", "cd_l1": "Chamfer-L1 x10, NOCS units", "iou": "percent"}
+UNITS = {"cd": "Chamfer-L2 x1000, NOCS units squared", "cd_l1": "Chamfer-L1 x10, NOCS units", "iou": "percent",
+         "axis_deg": "degrees between the axis lines, sign-agnostic",
+         "pivot": "distance between the axis lines, NOCS units (revolute joints)",
+         "state": "|q_pred - q_true| of the first view, degrees (revolute) or NOCS units (prismatic)",
+         "state_m": "metres (prismatic joints)", "part_cd": "Chamfer-L2 x1000 per part, NOCS units squared"}
 #: Seconds a provenance probe (git, nvidia-smi) may take before it is given up.
 PROBE_TIMEOUT_S = 10
 

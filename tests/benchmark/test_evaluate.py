@@ -22,7 +22,9 @@ def test_failures_score_iou_zero_and_the_worst_cd_of_the_run():
     assert laptop["iou"]["mean"] == 25.0 and laptop["iou"]["failures"] == 1
     assert laptop["cd_l1"]["mean"] == pytest.approx(0.2)
     assert categories["oven"]["cd"] == {"mean": 2.5, "std": 0.5, "n": 2, "failures": 0}
-    assert means == {"cd": pytest.approx(2.25), "cd_l1": pytest.approx(0.225), "iou": pytest.approx(45.0)}
+    assert means == {"cd": pytest.approx(2.25), "cd_l1": pytest.approx(0.225), "iou": pytest.approx(45.0),
+                     **dict.fromkeys(("axis_deg", "pivot", "state_deg", "state_nocs", "part_cd"))}
+    assert laptop["joints"] is None and laptop["parts"] is None  # a method without joints or parts: absent
 
 
 def test_a_run_where_everything_failed_has_no_cd():

@@ -3,6 +3,7 @@
 import json
 from dataclasses import replace
 
+import numpy as np
 import pytest
 
 from benchmark.harness import FIT_RECORD, RunConfig, run_benchmark
@@ -332,3 +333,117 @@ def test_a_second_fit_into_the_same_folder_is_refused_while_the_first_or_its_tra
     again.trainer.kill()
     again.trainer.wait()
     assert (fit_dir / "fit.json").exists()
+
+
+# ------------------------------------------------------------------ joints and parts
+def true_state_errors_deg(data, report, predicted) -> list[float]:
+    """|predicted - true value of the first view's pose| in degrees, per sample of ``report`` (one joint)."""
+    dataset = open_dataset(data)
+    return [abs(np.degrees(predicted - dataset.instance(s["category"], "test", s["instance"])
+                           .joint_labels(s["pose"])[0].value)) for s in report["samples"]]
+
+
+def test_joint_and_part_metrics_of_a_method_that_knows_the_joints(tmp_path, fake_data, monkeypatch):
+    from tests.benchmark.test_methods import FAKE_VALUE
+
+    install_fake_package(monkeypatch, "strobenet")  # predicts the fake laptop's true hinge, value 0.1
+    outcome = run_benchmark(config(tmp_path, fake_data, method="strobenet", views=2, categories=("laptop",),
+                                   method_options={}), log=lambda s: None)
+    ((_, _, report),) = outcome.reports
+    lid = report["categories"]["laptop"]["joints"]["lid"]
+    assert lid["type"] == "revolute" and lid["state_unit"] == "deg" and lid["state_m"] is None
+    assert lid["axis_deg"]["mean"] == pytest.approx(0.0, abs=1e-3) and lid["pivot"]["mean"] == pytest.approx(0, abs=1e-6)
+    expected = true_state_errors_deg(fake_data, report, FAKE_VALUE)
+    assert lid["state"]["mean"] == pytest.approx(np.mean(expected)) and lid["state"]["failures"] == 0
+    assert [s["joints"]["lid"]["state"] for s in report["samples"]] == pytest.approx(expected)
+    parts = report["categories"]["laptop"]["parts"]
+    assert set(parts) == {"base", "lid"} and all(p["mean"] > 0 and p["failures"] == 0 for p in parts.values())
+    assert report["means"]["axis_deg"] == pytest.approx(0.0, abs=1e-3)
+    assert report["means"]["state_deg"] == pytest.approx(np.mean(expected)) and report["means"]["state_nocs"] is None
+    assert report["means"]["part_cd"] == pytest.approx(np.mean([p["mean"] for p in parts.values()]))
+
+
+def test_a_tilted_and_shifted_joint_estimate_scores_its_angle_and_line_distance(tmp_path, fake_data, monkeypatch):
+    from datagen.frames import JointLabel
+
+    package = install_fake_package(monkeypatch, "strobenet")
+    tilt = np.radians(10.0)  # about z, so the axis stays in the plane z = 0.5 of the true hinge line
+    package.joints = [JointLabel("lid", "revolute", np.array([0.5, 0.23, 0.5]),
+                                 np.array([np.cos(tilt), np.sin(tilt), 0.0]), 0.0, 1, 2)]
+    ((_, _, report),) = run_benchmark(config(tmp_path, fake_data, method="strobenet", views=2,
+                                             categories=("laptop",), method_options={}), log=lambda s: None).reports
+    lid = report["categories"]["laptop"]["joints"]["lid"]
+    assert lid["axis_deg"]["mean"] == pytest.approx(10.0, abs=1e-3)
+    assert lid["pivot"]["mean"] == pytest.approx(0.0, abs=1e-6)  # both lines lie in z = 0.5: they cross
+    package.joints = [JointLabel("lid", "revolute", np.array([0.5, 0.2, 0.53]), np.array([-1.0, 0.0, 0.0]),
+                                 0.0, 1, 2)]
+    ((_, _, report),) = run_benchmark(config(tmp_path, fake_data, method="strobenet", views=2, categories=("laptop",),
+                                             method_options={}, reevaluate=True), log=lambda s: None).reports
+    lid = report["categories"]["laptop"]["joints"]["lid"]
+    assert lid["axis_deg"]["mean"] == pytest.approx(0.0, abs=1e-3)  # sign-agnostic
+    assert lid["pivot"]["mean"] == pytest.approx(0.03, abs=1e-6)  # parallel lines 0.03 apart
+
+
+def test_the_mean_shape_floor_reports_joints_and_parts_revolute_and_prismatic(tmp_path, fake_data):
+    ((_, _, report),) = run_benchmark(config(tmp_path, fake_data), log=lambda s: None).reports
+    dataset = open_dataset(fake_data)
+    for category in ("laptop", "drawer"):
+        train = [dataset.instance(*key) for key in dataset.instances(category, "train")]
+        mean = np.mean([r.joint_labels(t)[0].value for r in train for t in range(r.num_poses)])
+        samples = [s for s in report["samples"] if s["category"] == category]
+        truth = [dataset.instance(category, "test", s["instance"]).joint_labels(s["pose"])[0].value for s in samples]
+        (joint,) = report["categories"][category]["joints"].values()
+        assert joint["axis_deg"]["mean"] == pytest.approx(0.0, abs=1e-3)  # every fake instance has the same joint
+        if category == "laptop":
+            assert joint["pivot"]["mean"] == pytest.approx(0.0, abs=1e-6)
+            assert joint["state"]["mean"] == pytest.approx(np.mean(np.degrees(np.abs(mean - np.array(truth)))))
+        else:  # prismatic: NOCS units and metres (fake instances are 0.5 m across), no pivot error
+            assert joint["pivot"] is None and joint["state_unit"] == "nocs"
+            assert joint["state"]["mean"] == pytest.approx(np.mean(np.abs(mean - np.array(truth))), rel=1e-6)
+            assert joint["state_m"]["mean"] == pytest.approx(0.5 * joint["state"]["mean"], rel=1e-6)
+        assert set(report["categories"][category]["parts"]) == set(train[0].part_names)
+    assert report["means"]["state_nocs"] == pytest.approx(report["categories"]["drawer"]["joints"]["slide"]["state"]
+                                                          ["mean"])
+    assert report["means"]["pivot"] == pytest.approx(0.0, abs=1e-6)  # over the revolute joints only
+
+
+def test_a_method_without_joints_or_parts_reports_them_absent(tmp_path, fake_data, monkeypatch):
+    install_fake_package(monkeypatch, "baselines", num_views=2)
+    ((_, _, report),) = run_benchmark(config(tmp_path, fake_data, method="occnet-c", views=2, categories=("laptop",),
+                                             method_options={}), log=lambda s: None).reports
+    laptop = report["categories"]["laptop"]
+    assert laptop["joints"] is None and laptop["parts"] is None  # absent, not zero
+    assert all(s["joints"] is None and s["parts"] is None for s in report["samples"])
+    assert all(report["means"][k] is None for k in ("axis_deg", "pivot", "state_deg", "state_nocs", "part_cd"))
+
+
+def test_failed_joint_predictions_take_the_worst_value_of_the_run(tmp_path, fake_data, monkeypatch):
+    from benchmark.evaluate import SampleResult, summarize
+
+    def sample(axis, part):
+        joints = {"lid": {"type": "revolute", "axis_deg": axis, "pivot": None if axis is None else 0.1,
+                          "state": None if axis is None else 2.0, "state_m": None}}
+        return SampleResult("laptop", "test_00000", 0, [0], [0], 50.0, 1.0, 0.1, False, None, 0.1, joints,
+                            {"base": 1.0, "lid": part})
+    categories, means = summarize([sample(4.0, 3.0), sample(None, None), sample(8.0, 5.0)])
+    lid = categories["laptop"]["joints"]["lid"]
+    assert lid["axis_deg"] == {"mean": pytest.approx(20 / 3), "std": pytest.approx(np.std([4, 8, 8])), "n": 3,
+                               "failures": 1}
+    assert categories["laptop"]["parts"]["lid"]["mean"] == pytest.approx(13 / 3)  # 3, worst 5, 5
+    assert categories["laptop"]["parts"]["lid"]["failures"] == 1
+    assert means["part_cd"] == pytest.approx((1.0 + 13 / 3) / 2)
+
+
+def test_an_older_mean_shape_fit_is_refitted_by_the_harness(tmp_path, fake_data):
+    from benchmark.mean_shape import FIT_FILE
+
+    run_benchmark(config(tmp_path, fake_data, categories=("laptop",)), log=lambda s: None)
+    (fit,) = (tmp_path / "runs").rglob(FIT_FILE)
+    with np.load(fit) as data:  # as format 1 wrote it: no part votes, no joints
+        kept = {k: data[k] for k in ("mean", "low", "high", "shapes", "level", "config")}
+    np.savez_compressed(fit, **kept)
+    lines = []
+    ((_, _, report),) = run_benchmark(config(tmp_path, fake_data, categories=("laptop",), reevaluate=True),
+                                      log=lines.append).reports
+    assert any("cannot reload" in line and "fitting again" in line for line in lines)
+    assert report["categories"]["laptop"]["joints"]["lid"]["axis_deg"]["mean"] == pytest.approx(0.0, abs=1e-3)

@@ -22,6 +22,7 @@ from benchmark.methods import (
     unregister_method,
 )
 from benchmark.metrics.iou import iou
+from datagen.frames import JointLabel
 from datagen.reader import open_dataset
 from tests.datagen.fake_dataset import write_fake_dataset
 
@@ -106,6 +107,55 @@ def test_the_mean_of_one_shape_is_that_shape(tmp_path):
     np.testing.assert_array_equal(again.mean, method.mean)
 
 
+def test_the_mean_shape_labels_its_parts_and_predicts_the_mean_joints(tmp_path):
+    root = write_fake_dataset(tmp_path / "fake", categories=("laptop",), train=2, test=1, poses=3, views=1)
+    dataset = open_dataset(root)
+    method = MeanShape()
+    method.fit(TrainData(dataset, "laptop", "canonical", None, 0, "smoke"), MeanShapeConfig(resolution=48),
+               tmp_path / "fit")
+    prediction = method.predict([{}])
+    centres = prediction.mesh.triangles_center
+    # fake laptops: the base box below y = 0.8, the lid slab above it (tests/datagen/fake_dataset.py)
+    assert np.all(prediction.parts[centres[:, 1] < 0.78] == 1) and np.all(prediction.parts[centres[:, 1] > 0.82] == 2)
+    (joint,) = prediction.joints  # every fake laptop has the same hinge
+    np.testing.assert_allclose(joint.axis, [1, 0, 0], atol=1e-6)
+    np.testing.assert_allclose(joint.pivot, [0.5, 0.2, 0.5], atol=1e-6)
+    values = [label.value for key in dataset.instances("laptop", "train")
+              for t in range(3) for label in dataset.instance(*key).joint_labels(t)]
+    assert prediction.joint_values == pytest.approx([np.mean(values)])
+    again = MeanShape()
+    again.load(TrainData(dataset, "laptop", "canonical", None, 0, "smoke"), MeanShapeConfig(resolution=48),
+               tmp_path / "fit")
+    np.testing.assert_array_equal(again.predict([{}]).parts, prediction.parts)
+    assert again.predict([{}]).joints[0].name == "lid"
+
+
+def test_mean_joints_align_the_axes_signs_first():
+    from benchmark.mean_shape import mean_joints
+
+    def hinge(axis, pivot):
+        return [JointLabel("lid", "revolute", np.asarray(pivot, float), np.asarray(axis, float), 0.0, 1, 2)]
+
+    tilt = np.radians(10)
+    joints = mean_joints([hinge((1, 0, 0), (0.5, 0.2, 0.5)),
+                          hinge((-np.cos(tilt), -np.sin(tilt), 0), (0.5, 0.3, 0.5))])
+    # +x and the flipped 10-degree axis average to 5 degrees, not to a near-zero vector
+    np.testing.assert_allclose(joints[0].axis, [np.cos(tilt / 2), np.sin(tilt / 2), 0], atol=1e-12)
+    # the mean pivot (0.5, 0.25, 0.5), moved along the mean axis to the point nearest the cube centre
+    assert np.dot(joints[0].pivot - 0.5, joints[0].axis) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_an_older_mean_shape_fit_is_fitted_again(tmp_path):
+    root = write_fake_dataset(tmp_path / "fake", train=1, test=1, poses=1, views=1)
+    train = TrainData(open_dataset(root), "laptop", "canonical", None, 0, "smoke")
+    MeanShape().fit(train, MeanShapeConfig(resolution=8), tmp_path / "fit")
+    with np.load(tmp_path / "fit" / FIT_FILE) as data:  # as format 1 wrote it
+        kept = {k: data[k] for k in ("mean", "low", "high", "shapes", "level", "config")}
+    np.savez_compressed(tmp_path / "fit" / FIT_FILE, **kept)
+    with pytest.raises(NotImplementedError, match="without part votes and joints"):
+        MeanShape().load(train, MeanShapeConfig(resolution=8), tmp_path / "fit")
+
+
 def test_the_mean_shape_averages_every_instance(tmp_path):
     root = write_fake_dataset(tmp_path / "fake", train=3, test=1, poses=2, views=1)
     dataset = open_dataset(root)
@@ -176,25 +226,34 @@ class FakeReconstruction:
         return mesh
 
 
+#: The stand-in StrobeNet's joints: the fake laptop's true hinge (tests/datagen/fake_dataset.py).
+FAKE_HINGE = JointLabel("lid", "revolute", np.array([0.5, 0.2, 0.5]), np.array([1.0, 0.0, 0.0]), 0.0, 1, 2)
+#: The joint value relative to canonical (radians) the stand-in StrobeNet estimates for every view.
+FAKE_VALUE = 0.1
+
+
 @dataclass
 class FakeModel:
-    """A stand-in trained model: a ball, and records of what it was given."""
+    """A stand-in trained model: a ball (its upper half part 2), and records of what it was given;
+    StrobeNet's also estimates ``record.joints`` and FAKE_VALUE for every view."""
 
     num_views: int | None
-    calls: list
+    record: types.SimpleNamespace
 
     def reconstruct(self, views):
-        self.calls.append([(v["rgb"].shape, v["rgb"].dtype) for v in views])
+        self.record.calls.append([(v["rgb"].shape, v["rgb"].dtype) for v in views])
         ball = trimesh.creation.icosphere(2, radius=0.3)
         ball.apply_translation((0.5, 0.5, 0.5))
         if self.num_views is not None:  # OccNet: a mesh
             return ball
-        return FakeReconstruction(ball, np.full((len(views), 1), 0.1), [], np.ones(len(ball.vertices), int))
+        parts = np.where(ball.vertices[:, 1] > 0.5, 2, 1)
+        return FakeReconstruction(ball, np.full((len(views), len(self.record.joints)), FAKE_VALUE),
+                                  list(self.record.joints), parts)
 
 
 def install_fake_package(monkeypatch, package: str, num_views: int | None = None) -> types.SimpleNamespace:
     """Stand-ins for ``<package>.train`` and ``<package>.api`` with the entry points the adapters call."""
-    record = types.SimpleNamespace(trained=[], calls=[], loaded=[])
+    record = types.SimpleNamespace(trained=[], calls=[], loaded=[], joints=[FAKE_HINGE])
     train_module, api_module = types.ModuleType(f"{package}.train"), types.ModuleType(f"{package}.api")
 
     def load_model(path):
@@ -202,7 +261,7 @@ def install_fake_package(monkeypatch, package: str, num_views: int | None = None
         if not (path if path.suffix else path / "model.pt").exists():
             raise ValueError(f"{path}: no checkpoint")
         record.loaded.append(path)
-        return FakeModel(num_views, record.calls)
+        return FakeModel(num_views, record)
 
     if package == "strobenet":
         def train_strobenet(data, category, views, profile, out, *, resume, progress, seed, ablation, log):
@@ -248,6 +307,10 @@ def test_the_strobenet_adapter_drives_the_package_entry_points(monkeypatch, tmp_
     # input setting: the canonical mesh re-posed by the first view's estimated joint values (0.1 here)
     assert prediction.mesh.bounds[0][1] == pytest.approx(0.5 - 0.3 + 0.1, abs=0.01)
     assert adapter.num_views_supported is None
+    # joints from stage 1's aggregation, the first view's values, each face's part from its vertices'
+    assert prediction.joints == [FAKE_HINGE] and prediction.joint_values.tolist() == [FAKE_VALUE]
+    assert prediction.parts.shape == (len(prediction.mesh.faces),) and set(prediction.parts) == {1, 2}
+    assert get_method("strobenet").predicts_joints and not get_method("occnet-c").predicts_joints
     again = get_method("strobenet")()
     again.load(TrainData(open_dataset(root), "laptop", "canonical", 2, 7, "smoke"), again.make_config("smoke"),
                tmp_path / "fit")

@@ -30,8 +30,11 @@ def test_a_report_records_its_provenance(report_file, fake_data):
     import hashlib
 
     report = read_report(report_file)
-    assert report["schema_version"] == "1.2"
+    assert report["schema_version"] == "1.3"
     assert report["dataset"]["manifest_sha256"] == hashlib.sha256((fake_data / "manifest.json").read_bytes()).hexdigest()
+    assert report["dataset"]["origin"] == {"kind": "procedural", "source": None, "mapping": None,
+                                           "derived_category": None}
+    assert report["eval_dataset"] is None  # scored on the test split of the training data
     assert report["dataset"]["format_version"] == "1.0"
     assert report["method"]["config_hash"] == config_hash(report["method"]["config"])
     assert re.fullmatch(r"[0-9a-f]{40}|unknown", report["code_version"])
@@ -78,3 +81,37 @@ def test_missing_report_and_provenance_fallbacks(tmp_path):
     assert code_version(tmp_path) == "unknown"  # not a git checkout
     assert cpu_model() and set(hardware()) == {"cpu", "threads", "gpu", "platform"}
     assert config_hash({"a": 1, "b": 2}) == config_hash({"b": 2, "a": 1})
+
+
+def older_report(report: dict) -> dict:
+    """``report`` as schema 1.2 wrote it: without the joint and part metrics, eval_dataset and origins."""
+    old = copy.deepcopy(report)
+    old["schema_version"] = "1.2"
+    old.pop("eval_dataset")
+    old["dataset"].pop("origin")
+    for key in ("axis_deg", "pivot", "state_deg", "state_nocs", "part_cd"):
+        old["means"].pop(key)
+    for key in ("axis_deg", "pivot", "state", "state_m", "part_cd"):
+        old["units"].pop(key)
+    for stats in old["categories"].values():
+        stats.pop("joints"), stats.pop("parts")
+    for sample in old["samples"]:
+        sample.pop("joints"), sample.pop("parts")
+    return old
+
+
+def test_reports_of_older_schema_versions_stay_readable_and_new_ones_need_the_new_fields(report_file, tmp_path):
+    report = read_report(report_file)
+    old = tmp_path / "old.json"
+    old.write_text(json.dumps(older_report(report)))
+    assert read_report(old)["schema_version"] == "1.2"
+    missing = older_report(report)
+    missing["schema_version"] = "1.3"  # 1.3 without what 1.3 added is refused
+    old.write_text(json.dumps(missing))
+    with pytest.raises(ReportError, match="eval_dataset"):
+        read_report(old)
+    without_joints = copy.deepcopy(report)
+    without_joints["categories"]["laptop"].pop("joints")
+    old.write_text(json.dumps(without_joints))
+    with pytest.raises(ReportError, match="categories/laptop.*'joints' is a required property"):
+        read_report(old)
