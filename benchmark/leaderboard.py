@@ -1,7 +1,7 @@
 """``reports/leaderboard.json``: the best run per key, and its Markdown tables and HTML page.
 
 Key: (method, ablation, setting, train views, eval views, profile, dataset manifest checksum,
-categories). Best: highest mean IoU, then lowest mean CD, then the newest, among the runs of the
+categories, and the checksum of the dataset scored when it is another one: ``--eval-data``). Best: highest mean IoU, then lowest mean CD, then the newest, among the runs of the
 method's current config: a newer run with another config (an edited training profile, say)
 replaces the entry whatever its scores, so the board shows methods as they are configured now
 (older runs stay in ``runs/``). Two runs that finish
@@ -10,7 +10,11 @@ while it reads, merges and atomically replaces the file.
 
 The tables follow the paper's: Table 1 (canonical articulation) and Table 2 (input articulation)
 with CD and IoU per category and their means, rows by view count and method; Table 3 (ablations);
-and the view-scaling table (a model trained on V views evaluated on others).
+and the view-scaling table (a model trained on V views evaluated on others); then the joint and
+part metrics of the Table 1 and 2 rows (the mean-shape floor's among them; "absent" for methods
+that predict no joints or parts, "-" for reports older than schema 1.3). Numbers are grouped by
+(profile, training dataset, scored dataset): a fit scored on another dataset (``--eval-data``)
+gets its own section, "trained on <kind> <dataset>, tested on <DIR>", never the in-distribution one.
 """
 
 from __future__ import annotations
@@ -39,6 +43,8 @@ LEADERBOARD_SCHEMA = SCHEMA_DIR / "leaderboard.schema.json"
 PAPER_CATEGORIES = ("eyeglasses", "laptop", "oven")
 METHOD_ORDER = ("mean-shape", "occnet-c", "occnet-f", "strobenet")
 KEY_FIELDS = ("method", "ablation", "setting", "train_views", "eval_views", "profile", "dataset", "categories")
+#: Joint and part metrics carried by an entry (schema 1.3 reports).
+JOINT_MEAN_FIELDS = ("axis_deg", "pivot", "state_deg", "state_nocs", "part_cd")
 
 
 # ------------------------------------------------------------------ entries
@@ -52,9 +58,11 @@ def entry_from_report(report: dict, report_path: Path, board_dir: Path) -> dict:
         relative = str(Path(report_path).resolve())
     per_category = {
         name: {"cd": c["cd"]["mean"], "cd_std": c["cd"]["std"], "cd_l1": c["cd_l1"]["mean"], "iou": c["iou"]["mean"],
-               "iou_std": c["iou"]["std"], "n": c["iou"]["n"], "failures": c["iou"]["failures"]}
+               "iou_std": c["iou"]["std"], "n": c["iou"]["n"], "failures": c["iou"]["failures"],
+               **_joint_entry(c)}
         for name, c in report["categories"].items()
     }
+    scored = report.get("eval_dataset")
     return {
         "method": report["method"]["name"], "ablation": report["method"]["ablation"], "setting": report["setting"],
         "train_views": report["train_views"], "eval_views": report["eval_views"],
@@ -63,11 +71,38 @@ def entry_from_report(report: dict, report_path: Path, board_dir: Path) -> dict:
         "config_hash": report["method"]["config_hash"], "report": relative,
         "date": report["date"], "code_version": report["code_version"], "means": dict(report["means"]),
         "per_category": per_category, "wall_time_s": dict(report["wall_time_s"]),
+        "data_origin": (report["dataset"].get("origin") or {}).get("kind"),
+        "eval_dataset": None if scored is None else {
+            "dataset": scored["manifest_sha256"][:12], "root": scored["root"],
+            "origin": (scored.get("origin") or {}).get("kind"), "source": (scored.get("origin") or {}).get("source"),
+            "derived_category": (scored.get("origin") or {}).get("derived_category")},
     }
 
 
+def _joint_entry(stats: dict) -> dict:
+    """A category's joint and part means for the leaderboard: joints None (absent) or joint name ->
+    {type, axis_deg, pivot, state, state_unit}; parts None or part name -> mean part CD; neither
+    key for a report older than 1.3 (not recorded)."""
+    out = {}
+    if "joints" in stats:
+        joints = stats["joints"]
+        out["joints"] = None if joints is None else {
+            name: {"type": j["type"], "axis_deg": j["axis_deg"]["mean"], "pivot": (j["pivot"] or {}).get("mean"),
+                   "state": j["state"]["mean"], "state_unit": j["state_unit"]} for name, j in joints.items()}
+    if "parts" in stats:
+        out["parts"] = None if stats["parts"] is None else {name: p["mean"] for name, p in stats["parts"].items()}
+    return out
+
+
+def scored_dataset(entry: dict) -> str | None:
+    """The checksum (12 hex digits) of the dataset an entry was scored on when it is not its training data."""
+    scored = entry.get("eval_dataset")
+    return None if scored is None else scored["dataset"]
+
+
 def entry_key(entry: dict) -> tuple:
-    return tuple(tuple(entry[k]) if isinstance(entry[k], list) else entry[k] for k in KEY_FIELDS)
+    return tuple(tuple(entry[k]) if isinstance(entry[k], list) else entry[k] for k in KEY_FIELDS) + \
+        (scored_dataset(entry),)
 
 
 def is_better(new: dict, old: dict) -> bool:
@@ -167,8 +202,8 @@ def _method_rank(entry: dict) -> tuple:
 
 
 def _sort_key(entry: dict) -> tuple:
-    return (entry["profile"], entry["dataset"], entry["setting"], entry["eval_views"], _method_rank(entry),
-            entry["train_views"] or 0)
+    return (entry["profile"], entry["dataset"], scored_dataset(entry) or "", entry["setting"], entry["eval_views"],
+            _method_rank(entry), entry["train_views"] or 0)
 
 
 # ------------------------------------------------------------------ tables
@@ -224,12 +259,28 @@ def _label(entry: dict) -> str:
     return label + (f" {STALE_MARK}" if entry.get("stale") else "")
 
 
-def groups(board: dict) -> dict[tuple[str, str], list[dict]]:
-    """(profile, dataset) -> its entries (numbers are only comparable within a group)."""
-    out: dict[tuple[str, str], list[dict]] = {}
-    for entry in board["entries"]:
-        out.setdefault((entry["profile"], entry["dataset"]), []).append(entry)
+def groups(board: dict) -> dict[tuple[str, str, str | None], list[dict]]:
+    """(profile, training dataset, scored dataset or None for its own test split) -> its entries, the
+    in-distribution groups first (numbers are only comparable within a group)."""
+    out: dict[tuple[str, str, str | None], list[dict]] = {}
+    for entry in sorted(board["entries"], key=lambda e: scored_dataset(e) is not None):
+        out.setdefault((entry["profile"], entry["dataset"], scored_dataset(entry)), []).append(entry)
     return out
+
+
+def group_title(profile: str, dataset: str, scored: str | None, entries: list[dict]) -> str:
+    """The heading of a group: "Profile `cpu`, dataset `abc`", or for a fit scored on another dataset
+    "Profile `cpu`, trained on procedural `abc`, tested on DIR (source ...) `def`"."""
+    if scored is None:
+        return f"Profile `{profile}`, dataset `{dataset}`"
+    first = entries[0]
+    other = first["eval_dataset"]
+    kind = other.get("origin") or "unknown origin"
+    what = f"{kind} {other['source']}" if other.get("source") else kind
+    if other.get("derived_category"):
+        what += f", category {other['derived_category']} derived from its URDFs"
+    return (f"Profile `{profile}`, trained on {first.get('data_origin') or 'unknown origin'} `{dataset}`, "
+            f"tested on {other['root']} ({what}) `{scored}`")
 
 
 def paper_table(entries: list[dict], setting: str) -> tuple[list[str], list[list[str]]] | None:
@@ -299,17 +350,87 @@ def view_scaling_table(entries: list[dict]) -> tuple[list[str], list[list[str]]]
     return header, rows
 
 
+#: What a joint or part cell says for a method that predicts none, and for a report older than 1.3.
+ABSENT, NOT_RECORDED = "absent", "-"
+
+
+def _joined(values: list, digits: int) -> str:
+    return " / ".join(_fmt(v, digits=digits) for v in values)
+
+
+def joints_table(entries: list[dict], setting: str) -> tuple[list[str], list[list[str]]] | None:
+    """Header and rows of the joint and part metrics of Table 1 or 2's rows: per category the axis error
+    (degrees), pivot error (axis-line distance, revolute joints), joint-state error of the first view
+    (degrees, or NOCS units for prismatic joints) of each joint and the CD of each part, " / "-separated
+    in the category's order; "absent" where the method predicts none, "-" where the report predates them."""
+    chosen = [e for e in entries if e["setting"] == setting and e["ablation"] is None
+              and e["train_views"] in (None, e["eval_views"])]
+    if not any("joints" in s or "parts" in s for e in chosen for s in e["per_category"].values()):
+        return None
+    categories = ordered_categories(chosen)
+    names: dict[str, tuple[list, list]] = {}
+    for c in categories:
+        joints = next((e["per_category"][c]["joints"] for e in chosen if (e["per_category"].get(c) or {}).get("joints")),
+                      None) or {}
+        parts = next((e["per_category"][c]["parts"] for e in chosen if (e["per_category"].get(c) or {}).get("parts")),
+                     None) or {}
+        names[c] = ([(n, j["type"]) for n, j in joints.items()], list(parts))
+    header = ["Views", "Method"]
+    for c in categories:
+        joints, parts = names[c]
+        listed = ", ".join(n for n, _ in joints)
+        revolute = ", ".join(n for n, t in joints if t == "revolute")
+        units = ", ".join(f"{n} {'°' if t == 'revolute' else 'NOCS'}" for n, t in joints)
+        header += [f"{c} axis ° ({listed})", f"{c} pivot ({revolute})", f"{c} state ({units})",
+                   f"{c} part CD ({', '.join(parts)})"]
+    header += ["mean axis °", "mean state °", "mean part CD"]
+    rows = []
+    for e in sorted(chosen, key=lambda e: (e["eval_views"], _method_rank(e))):
+        cells = [str(e["eval_views"]), _label(e)]
+        for c in categories:
+            stats = e["per_category"].get(c) or {}
+            joints, parts = names[c]
+            if "joints" not in stats:
+                cells += [NOT_RECORDED] * 3
+            elif stats["joints"] is None:
+                cells += [ABSENT] * 3
+            else:
+                mine = stats["joints"]
+                cells += [_joined([mine.get(n, {}).get("axis_deg") for n, _ in joints], 1),
+                          _joined([mine.get(n, {}).get("pivot") for n, t in joints if t == "revolute"], 3),
+                          _joined([mine.get(n, {}).get("state") for n, t in joints], 2)]
+            part_values = stats.get("parts")
+            cells.append(NOT_RECORDED if "parts" not in stats else ABSENT if part_values is None
+                         else _joined([part_values.get(n) for n in parts], 2))
+        for key, field, digits in (("axis_deg", "joints", 1), ("state_deg", "joints", 2), ("part_cd", "parts", 2)):
+            stats = e["per_category"].values()
+            if key not in e["means"]:
+                cells.append(NOT_RECORDED)
+            elif all(field in s and s[field] is None for s in stats):
+                cells.append(ABSENT)
+            else:
+                cells.append(_fmt(e["means"][key], digits=digits))
+        rows.append(cells)
+    return header, rows
+
+
 def tables(entries: list[dict]) -> list[tuple[str, tuple[list[str], list[list[str]]]]]:
     """(title, (header, rows)) of every table that has rows (entries with ``stale`` marked)."""
     made = [("Table 1: articulation-canonicalised shape", paper_table(entries, "canonical")),
             ("Table 2: shape in the input (first view's) articulation", paper_table(entries, "input")),
             ("Table 3: ablations", ablation_table(entries)),
-            ("View scaling: trained on V views, evaluated on others", view_scaling_table(entries))]
+            ("View scaling: trained on V views, evaluated on others", view_scaling_table(entries)),
+            ("Joints and parts, Table 1 runs (canonical articulation)", joints_table(entries, "canonical")),
+            ("Joints and parts, Table 2 runs (input articulation)", joints_table(entries, "input"))]
     return [(title, table) for title, table in made if table is not None]
 
 
 UNITS_LINE = ("CD = Chamfer-L2 x1000 (NOCS units²), IoU in %, mean ± std over test samples; failed samples "
-              "score IoU 0 and the run's worst CD. Absolute CD is not comparable with the paper's; ratios are.")
+              "score IoU 0 and the run's worst CD. Absolute CD is not comparable with the paper's; ratios are. "
+              "Joints: axis ° = angle between the axis lines (sign-agnostic), pivot = distance between the axis "
+              "lines (NOCS units), state = error of the first view's joint value from the category's zero "
+              "(° or NOCS units); part CD = Chamfer-L2 x1000 per part, points labelled by the predicted part; "
+              "means over samples, failures at the run's worst.")
 
 
 def markdown(board: dict, current: dict | None = None) -> str:
@@ -318,9 +439,9 @@ def markdown(board: dict, current: dict | None = None) -> str:
     if not board["entries"]:
         return "No runs on the leaderboard yet (run `benchmark run`).\n"
     out = []
-    for (profile, dataset), entries in groups(board).items():
+    for (profile, dataset, scored), entries in groups(board).items():
         entries = mark_stale(entries, current)
-        out.append(f"## Profile `{profile}`, dataset `{dataset}`\n")
+        out.append(f"## {group_title(profile, dataset, scored, entries)}\n")
         for title, (header, rows) in tables(entries):
             out.append(f"### {title}\n")
             out.append("| " + " | ".join(header) + " |")
@@ -418,6 +539,12 @@ def _plots(entries: list[dict], folder: Path, stem: str) -> list[tuple[str, str]
     return made
 
 
+def _code_spans(text: str) -> str:
+    """Markdown `code` spans of (escaped) ``text`` as <code> elements."""
+    pieces = text.split("`")
+    return "".join(f"<code>{p}</code>" if i % 2 else p for i, p in enumerate(pieces))
+
+
 def _html_table(header: list[str], rows: list[list[str]]) -> str:
     head = "".join(f"<th>{html.escape(h)}</th>" for h in header)
     body = "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in row) + "</tr>" for row in rows)
@@ -452,14 +579,15 @@ def write_html(board: dict, out_dir: Path, current: dict | None = None) -> Path:
              f"{html.escape(UNITS_LINE)}</p>"]
     if not board["entries"]:
         parts.append("<p>No runs yet.</p>")
-    for index, ((profile, dataset), entries) in enumerate(groups(board).items()):
-        parts.append(f"<h2>Profile <code>{html.escape(profile)}</code>, dataset <code>{html.escape(dataset)}</code></h2>")
+    for index, ((profile, dataset, scored), entries) in enumerate(groups(board).items()):
+        title = html.escape(group_title(profile, dataset, scored, entries))
+        parts.append("<h2>" + _code_spans(title) + "</h2>")
         entries = mark_stale(entries, current)
         for title, (header, rows) in tables(entries):
             parts.append(f"<h3>{html.escape(title)}</h3>" + _html_table(header, rows))
         if any(e["stale"] for e in entries):
             parts.append(f"<p>{html.escape(STALE_LINE)}</p>")
-        for name, caption in _plots(entries, out_dir / "plots", f"group{index}-{profile}-{dataset}"):
+        for name, caption in _plots(entries, out_dir / "plots", f"group{index}-{profile}-{dataset}-{scored or 'own'}"):
             parts.append(f"<figure><img src='plots/{html.escape(name)}'><figcaption>{html.escape(caption)}"
                          "</figcaption></figure>")
     parts.append("<h2>Gallery: reconstructions beside ground truth</h2>")

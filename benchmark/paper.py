@@ -1,7 +1,10 @@
 """The paper's numbers (StrobeNet, ICCV 2021, Tables 1-3) and our ratios beside them.
 
 Absolute CD is not comparable (the paper's CD unit cannot be recovered from its code,
-``shared/METHOD.md``); ratios are: method vs baseline, views vs views, ablation vs full.
+``shared/METHOD.md``); ratios are: method vs baseline, views vs views, ablation vs full. The
+leaderboard's groups are kept apart: fits scored on another dataset (``--eval-data``) get their
+own section, and the joint and part metrics are set against the mean-shape floor's (the paper
+reports none of them).
 Per-category values are from the tables of ``shared/paper/strobenet-iccv2021.tex``; the
 "mean" column is the paper's own (it is not always the mean of its three columns).
 When our runs cover only some categories, the paper's side is the mean of its columns for
@@ -10,7 +13,7 @@ those categories, and the table says so.
 
 from __future__ import annotations
 
-from benchmark.leaderboard import STALE_LINE, STALE_MARK, groups, mark_stale
+from benchmark.leaderboard import STALE_LINE, STALE_MARK, group_title, groups, mark_stale
 
 # (setting, method, ablation, views) -> category -> (CD, IoU %); the paper's CD unit is unknown.
 PAPER: dict[tuple[str, str, str | None, int], dict[str, tuple[float, float]]] = {
@@ -93,6 +96,13 @@ def comparisons() -> list[tuple[str, str, tuple, tuple, int]]:
     return rows
 
 
+def _floor_ratio(entry: dict, floor: dict | None, key: str) -> float | None:
+    """``entry``'s mean ``key`` (a joint or part metric, lower is better) over the floor's; None where
+    either has none (a method without joints, an older report) or the floor's is 0."""
+    mine, theirs = entry["means"].get(key), floor and floor["means"].get(key)
+    return None if mine is None or not theirs else mine / theirs
+
+
 def _cell(value: float | None) -> str:
     return "-" if value is None else f"{value:.3f}"
 
@@ -103,15 +113,18 @@ def compare_paper(board: dict, current: dict | None = None) -> str:
     :func:`benchmark.leaderboard.current_configs`) are marked."""
     out = ["Ratios CD(a)/CD(b) and IoU(a)/IoU(b); CD < 1 and IoU > 1 mean a is better. "
            "'agree' = same side of 1 as the paper (for CD and IoU). Absolute CD is not comparable.", ""]
-    board_groups = groups(board) or {("-", "-"): []}
-    for (profile, dataset), entries in board_groups.items():
+    board_groups = groups(board) or {("-", "-", None): []}
+    for (profile, dataset, scored), entries in board_groups.items():
         entries, stale = mark_stale(entries, current), False
         categories = sorted({c for e in entries for c in e["categories"]})
         covered = [c for c in categories if c in PAPER_CATEGORIES]
         scope = "the paper's mean column" if set(covered) == set(PAPER_CATEGORIES) else \
             f"the paper's columns {', '.join(covered)}" if covered else "no category of the paper"
-        out.append(f"## Profile `{profile}`, dataset `{dataset}` (categories: {', '.join(categories) or 'none'}; "
-                   f"paper side: {scope})\n")
+        title = group_title(profile, dataset, scored, entries) if entries else f"Profile `{profile}`, dataset `{dataset}`"
+        out.append(f"## {title} (categories: {', '.join(categories) or 'none'}; paper side: {scope})\n")
+        if scored is not None:
+            out.append("Fits scored on another dataset than they were trained on: not comparable with the paper's "
+                       "in-distribution numbers, nor with the in-distribution section; ratios only within this one.\n")
         out.append("| Comparison | Setting | Views | paper CD ratio | our CD ratio | paper IoU ratio | "
                    "our IoU ratio | agree |")
         out.append("|---|---|---|---|---|---|---|---|")
@@ -132,18 +145,20 @@ def compare_paper(board: dict, current: dict | None = None) -> str:
         if floor and any(e["method"] != "mean-shape" for e in entries):
             out.append("\nAgainst the mean-shape floor (no paper counterpart; every method must be below 1 in CD "
                        "and above 1 in IoU):\n")
-            out.append("| Method | Setting | train views | eval views | CD / mean-shape | IoU / mean-shape |")
-            out.append("|---|---|---|---|---|---|")
+            out.append("| Method | Setting | train views | eval views | CD / mean-shape | IoU / mean-shape | "
+                       "axis error / mean-shape | state error / mean-shape | part CD / mean-shape |")
+            out.append("|---|---|---|---|---|---|---|---|---|")
             for e in entries:
                 if e["method"] == "mean-shape":
                     continue
                 base = next((f for f in floor if f["setting"] == e["setting"]), None)
                 r = _ratio((e["means"]["cd"], e["means"]["iou"]), base and (base["means"]["cd"], base["means"]["iou"]))
+                joints = [_cell(_floor_ratio(e, base, key)) for key in ("axis_deg", "state_deg", "part_cd")]
                 label = e["method"] + (f" ({e['ablation']})" if e["ablation"] else "")
                 if e["stale"]:
                     label, stale = f"{label} {STALE_MARK}", True
                 out.append(f"| {label} | {e['setting']} | {e['train_views'] or '-'} | {e['eval_views']} | "
-                           f"{_cell(r and r[0])} | {_cell(r and r[1])} |")
+                           f"{_cell(r and r[0])} | {_cell(r and r[1])} | {' | '.join(joints)} |")
         if stale:
             out.append("\n" + STALE_LINE)
         out.append("")

@@ -18,9 +18,11 @@ from benchmark.report import ReportError
 
 def make_report(method="strobenet", views=2, iou=50.0, cd=1.0, setting="canonical", ablation=None,
                 categories=("laptop",), date="2026-01-01T00:00:00Z", train_views="same", run_id="r",
-                config_hash="0" * 16):
+                config_hash="0" * 16, joints="none", eval_dataset=None):
+    """A minimal complete run report; joints: "none" (a report before schema 1.3), None (the method
+    predicts no joints or parts) or (axis °, pivot, state °, part CD) for every category's lid."""
     stat = {"n": 5, "failures": 0}
-    return {
+    report = {
         "status": "complete", "run_id": run_id, "date": date, "code_version": "unknown", "setting": setting,
         "method": {"name": method, "ablation": ablation, "config": {}, "config_hash": config_hash},
         "train_views": views if train_views == "same" else train_views, "eval_views": views,
@@ -29,6 +31,23 @@ def make_report(method="strobenet", views=2, iou=50.0, cd=1.0, setting="canonica
                            "iou": {"mean": iou, "std": 2.0, **stat}} for c in categories},
         "means": {"cd": cd, "cd_l1": cd / 10, "iou": iou}, "wall_time_s": {"train": 1.0, "eval": 2.0},
     }
+    if joints != "none":
+        def mean(value):
+            return {"mean": value, "std": 0.0, **stat}
+        for stats in report["categories"].values():
+            stats["joints"] = None if joints is None else {"lid": {
+                "type": "revolute", "axis_deg": mean(joints[0]), "pivot": mean(joints[1]), "state": mean(joints[2]),
+                "state_unit": "deg", "state_m": None}}
+            stats["parts"] = None if joints is None else {"base": mean(joints[3] / 2), "lid": mean(joints[3])}
+        values = (None,) * 4 if joints is None else joints
+        report["means"].update(axis_deg=values[0], pivot=values[1], state_deg=values[2], state_nocs=None,
+                               part_cd=None if joints is None else 0.75 * joints[3])
+        report["dataset"]["origin"] = {"kind": "procedural", "source": None, "mapping": None, "derived_category": None}
+    if eval_dataset is not None:
+        report["eval_dataset"] = {"root": "/data/real-laptops", "manifest_sha256": eval_dataset * 32,
+                                  "origin": {"kind": "source", "source": "/assets/laptops", "mapping": None,
+                                             "derived_category": None}}
+    return report
 
 
 def test_a_newer_config_supersedes_the_entry_whatever_its_scores(tmp_path):
@@ -212,3 +231,51 @@ def test_views_plot_lines_keep_older_configs_apart_and_draw_the_mean_shape_as_a_
     assert series["strobenet, trained on 2 † older config"]["iou"] == ([1, 3], [20, 30])
     assert series["strobenet, trained on 2 † older config"]["stale"]
     assert series["mean-shape, no views"]["kind"] == "level" and series["strobenet, trained on 2"]["kind"] == "line"
+
+
+def test_joint_and_part_metrics_are_tabled_with_the_floor_and_absent_ones_said_so(tmp_path):
+    path = tmp_path / "leaderboard.json"
+    update_leaderboard(path, make_report("strobenet", 2, 60.0, 0.8, joints=(3.25, 0.0125, 7.5, 1.5)), tmp_path / "s.json")
+    update_leaderboard(path, make_report("occnet-c", 2, 50.0, 1.0, joints=None), tmp_path / "o.json")
+    update_leaderboard(path, make_report("mean-shape", 1, 30.0, 2.0, train_views=None, joints=(9.0, 0.05, 20.0, 3.0)),
+                       tmp_path / "m.json")
+    update_leaderboard(path, make_report("strobenet", 1, 55.0, 0.9), tmp_path / "old.json")  # schema 1.2: none recorded
+    text = markdown(read_leaderboard(path))
+    assert "### Joints and parts, Table 1 runs (canonical articulation)" in text
+    assert ("| Views | Method | laptop axis ° (lid) | laptop pivot (lid) | laptop state (lid °) | laptop part CD "
+            "(base, lid) | mean axis ° | mean state ° | mean part CD |") in text
+    assert "| 1 | mean-shape | 9.0 | 0.050 | 20.00 | 1.50 / 3.00 | 9.0 | 20.00 | 2.25 |" in text
+    assert "| 1 | strobenet | - | - | - | - | - | - | - |" in text  # an older report
+    assert "| 2 | occnet-c | absent | absent | absent | absent | absent | absent | absent |" in text
+    assert "| 2 | strobenet | 3.2 | 0.013 | 7.50 | 0.75 / 1.50 | 3.2 | 7.50 | 1.12 |" in text
+    from benchmark.paper import compare_paper
+
+    ratios = compare_paper(read_leaderboard(path))
+    assert "| strobenet | canonical | 2 | 2 | 0.400 | 2.000 | 0.361 | 0.375 | 0.500 |" in ratios
+    assert "| occnet-c | canonical | 2 | 2 | 0.500 | 1.667 | - | - | - |" in ratios
+
+
+def test_fits_scored_on_another_dataset_get_their_own_section_everywhere(tmp_path):
+    from benchmark.paper import compare_paper
+
+    path = tmp_path / "leaderboard.json"
+    assert update_leaderboard(path, make_report("strobenet", 2, 60.0, 0.8), tmp_path / "in.json") == "added"
+    assert update_leaderboard(path, make_report("occnet-c", 2, 50.0, 1.0), tmp_path / "oc.json") == "added"
+    real = make_report("strobenet", 2, 30.0, 4.0, joints=(3.0, 0.01, 7.0, 1.0), eval_dataset="cd")
+    assert update_leaderboard(path, real, tmp_path / "real.json") == "added"  # another key, not a worse run
+    board = read_leaderboard(path)
+    (entry,) = [e for e in board["entries"] if e["eval_dataset"]]
+    assert entry["eval_dataset"] == {"dataset": "cd" * 6, "root": "/data/real-laptops", "origin": "source",
+                                     "source": "/assets/laptops", "derived_category": None}
+    text = markdown(board)
+    own, other = text.split("## Profile `cpu`, trained on procedural")
+    assert own.startswith("## Profile `cpu`, dataset `abababababab`") and "30.00" not in own
+    assert other.startswith(" `abababababab`, tested on /data/real-laptops (source /assets/laptops) `cdcdcdcdcdcd`")
+    assert "| 2 | strobenet | 4.00 ± 0.10 | 30.00 ± 2.00 |" in other and "60.00" not in other
+    ratios = compare_paper(board)
+    own, other = ratios.split("tested on /data/real-laptops")
+    assert "| StrobeNet / OccNet-C | canonical | 2 | 0.713 | 0.800 |" in own
+    assert "Fits scored on another dataset" in other and "| StrobeNet / OccNet-C | canonical | 2 | 0.713 | - |" in other
+    page = write_html(board, tmp_path).read_text()
+    assert "tested on /data/real-laptops (source /assets/laptops) <code>cdcdcdcdcdcd</code>" in page
+    assert len(list((tmp_path / "plots").glob("*-cdcdcdcdcdcd-canonical-views.png"))) == 1
