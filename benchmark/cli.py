@@ -159,6 +159,9 @@ def _options_option(ctx, param, values):
               help="Benchmark profile (manifests/profiles/benchmark/); methods read theirs of that name.")
 @click.option("--data", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Dataset folder; without it the profile's dataset is rendered (and reused).")
+@click.option("--eval-data", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Score the fits on this dataset's test split (e.g. rendered with `datagen render --source`); "
+                   "same category, parts, joints and image size as the training data.")
 @click.option("--ablation", default=None, help="A paper ablation the method supports (see `benchmark list`).")
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
 @click.option("--set", "options", multiple=True, metavar="FIELD=VALUE", callback=_options_option,
@@ -179,7 +182,7 @@ def _options_option(ctx, param, values):
               help="Train each fit in this many DDP processes (torchrun); the same fit, faster on 2+ cores.")
 @click.option("--re-evaluate", "reevaluate", is_flag=True,
               help="Score every eval view count again, even one with a report of the same fit, data and code.")
-def run(method, category, setting, views, eval_views, profile, data, ablation, seed, options, reports, runs,
+def run(method, category, setting, views, eval_views, profile, data, eval_data, ablation, seed, options, reports, runs,
         data_cache, verify, gallery, workers, train_processes, reevaluate):
     """Fit METHOD per category, evaluate it on the test split, write run reports, update the leaderboard.
 
@@ -193,6 +196,7 @@ def run(method, category, setting, views, eval_views, profile, data, ablation, s
       benchmark run --method mean-shape --data data/laptop --category laptop --eval-views 1
       benchmark run --method strobenet --views 2 --eval-views 1,2,4,6 --profile cpu --category laptop
       benchmark run --method strobenet --views 2 --profile cpu --category laptop --train-processes 2
+      benchmark run --method strobenet --views 2 --profile cpu --category laptop --eval-data data/real-laptops
     """
     from benchmark.harness import RunConfig, run_benchmark
     from benchmark.methods import MethodUnavailableError
@@ -200,9 +204,9 @@ def run(method, category, setting, views, eval_views, profile, data, ablation, s
 
     categories = None if category == "all" else tuple(c.strip() for c in category.split(",") if c.strip())
     config = RunConfig(method=method, categories=categories, setting=setting, views=views, eval_views=eval_views,
-                       profile=profile, data=data, data_cache=data_cache, runs_dir=runs, reports_dir=reports,
-                       seed=seed, ablation=ablation, method_options=options, verify=verify, gallery=gallery,
-                       workers=workers, train_processes=train_processes, reevaluate=reevaluate)
+                       profile=profile, data=data, eval_data=eval_data, data_cache=data_cache, runs_dir=runs,
+                       reports_dir=reports, seed=seed, ablation=ablation, method_options=options, verify=verify,
+                       gallery=gallery, workers=workers, train_processes=train_processes, reevaluate=reevaluate)
     try:
         outcome = user_errors(run_benchmark)(config, log=lambda line: click.echo(line, err=True))
     except MethodUnavailableError as error:
@@ -214,9 +218,12 @@ def run(method, category, setting, views, eval_views, profile, data, ablation, s
         click.echo(f"{report['method']['name']} {report['setting']} {q} view(s), profile {profile}: "
                    f"train {report['wall_time_s']['train']:.1f} s{' (reused)' if report['train_reused'] else ''}, "
                    f"eval {report['wall_time_s']['eval']:.1f} s{' (report reused)' if q in outcome.reused else ''}")
+        if report.get("eval_dataset"):
+            click.echo(f"  trained on {report['dataset']['root']}, tested on {_describe(report['eval_dataset'])}")
         for name, stats in report["categories"].items():
             click.echo(f"  {name:<16} IoU {_pm(stats['iou'])} %  CD {_pm(stats['cd'])} (x1000)  "
                        f"CD-L1 {_pm(stats['cd_l1'])} (x10)  n={stats['iou']['n']} ({stats['iou']['failures']} failed)")
+            click.echo(f"  {'':<16} {_joint_line(stats)}")
         means = report["means"]
         click.echo(f"  {'mean':<16} IoU {_num(means['iou'])} %  CD {_num(means['cd'])}  CD-L1 {_num(means['cd_l1'])}")
         click.echo(f"  report: {path}")
@@ -230,6 +237,35 @@ def _num(value) -> str:
 
 def _pm(stat: dict) -> str:
     return f"{_num(stat['mean'])} ± {_num(stat['std'])}"
+
+
+def _describe(dataset: dict) -> str:
+    """A report's dataset record in words: its folder and origin."""
+    origin = dataset.get("origin") or {}
+    what = origin.get("kind", "unknown origin")
+    if origin.get("source"):
+        what += f" {origin['source']}"
+    if origin.get("derived_category"):
+        what += f", category {origin['derived_category']} derived from its URDFs"
+    return f"{dataset['root']} ({what}, manifest {dataset['manifest_sha256'][:12]})"
+
+
+def _joint_line(stats: dict) -> str:
+    """One category's joint and part metrics of a report, in one line."""
+    if "joints" not in stats:
+        return "joints/parts: not recorded (report before schema 1.3)"
+    out = []
+    if stats["joints"] is None:
+        out.append("joints: absent")
+    for name, j in (stats["joints"] or {}).items():
+        unit = "°" if j["state_unit"] == "deg" else " NOCS"
+        pivot = f" pivot {_num(j['pivot']['mean'])}" if j["pivot"] else ""
+        out.append(f"{name}: axis {_num(j['axis_deg']['mean'])}°{pivot} state {_num(j['state']['mean'])}{unit}")
+    if stats["parts"] is None:
+        out.append("parts: absent")
+    else:
+        out.append("part CD " + ", ".join(f"{n} {_num(p['mean'])}" for n, p in stats["parts"].items()))
+    return "; ".join(out)
 
 
 @main.command("list")
@@ -337,12 +373,16 @@ def report_command(path):
     from datagen.cli_common import user_errors
 
     report = user_errors(read_report)(path)
-    click.echo(f"{path}: valid ({report['status']}); {report['method']['name']} {report['setting']}, "
-               f"trained on {report['train_views'] or '-'} view(s), evaluated on {report['eval_views']}, "
-               f"profile {report['profile']['name']}, dataset {report['dataset']['manifest_sha256'][:12]}")
+    click.echo(f"{path}: valid ({report['status']}); schema {report['schema_version']}; {report['method']['name']} "
+               f"{report['setting']}, trained on {report['train_views'] or '-'} view(s), evaluated on "
+               f"{report['eval_views']}, profile {report['profile']['name']}, dataset "
+               f"{report['dataset']['manifest_sha256'][:12]}")
+    if report.get("eval_dataset"):
+        click.echo(f"  tested on {_describe(report['eval_dataset'])}")
     for name, stats in report["categories"].items():
         click.echo(f"  {name:<16} IoU {_pm(stats['iou'])} %  CD {_pm(stats['cd'])}  CD-L1 {_pm(stats['cd_l1'])}  "
                    f"n={stats['iou']['n']} ({stats['iou']['failures']} failed)")
+        click.echo(f"  {'':<16} {_joint_line(stats)}")
 
 
 @main.command("suite")
@@ -352,6 +392,8 @@ def report_command(path):
               help="Category, comma-separated categories, or 'all' (of the dataset).")
 @click.option("--data", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Dataset folder; without it the profile's dataset is rendered (and reused).")
+@click.option("--eval-data", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Score every fit on this dataset's test split (e.g. real assets, `datagen render --source`).")
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
 @click.option("--reports", type=click.Path(file_okay=False, path_type=Path), default=Path("reports"), show_default=True)
 @click.option("--runs", type=click.Path(file_okay=False, path_type=Path), default=Path("runs/benchmark"),
@@ -371,8 +413,8 @@ def report_command(path):
 @click.option("--gallery/--no-gallery", default=True, show_default=True,
               help="Write each run's prediction-vs-truth PNGs for the HTML page's gallery.")
 @click.option("--dry-run", is_flag=True, help="Print the plan and an estimate of its time; run nothing.")
-def suite(profile, category, data, seed, reports, runs, data_cache, workers, train_processes, tables, views_filter,
-          methods, gallery, dry_run):
+def suite(profile, category, data, eval_data, seed, reports, runs, data_cache, workers, train_processes, tables,
+          views_filter, methods, gallery, dry_run):
     """Run the paper's experiments (Tables 1-3 and the view-scaling curve) as a resumable plan.
 
     Killed at any point, the same command continues at the first unfinished run;
@@ -385,15 +427,16 @@ def suite(profile, category, data, seed, reports, runs, data_cache, workers, tra
       benchmark suite --profile cpu --category laptop --views 2 --tables table1,table2,scaling
       benchmark suite --profile cpu --category laptop --methods occnet-c,occnet-f
       benchmark suite --profile cpu --category laptop --train-processes 2   # 2 cores: fits ~2x faster
+      benchmark suite --profile cpu --category laptop --eval-data data/real-laptops   # the same fits, on real assets
     """
     from benchmark.harness import RunConfig
     from benchmark.suite import estimate_minutes, load_state, plan_suite, run_suite, select_entries
     from datagen.cli_common import user_errors
 
     categories = None if category == "all" else tuple(c.strip() for c in category.split(",") if c.strip())
-    base = RunConfig(method="strobenet", categories=categories, profile=profile, data=data, data_cache=data_cache,
-                     runs_dir=runs, reports_dir=reports, seed=seed, workers=workers, gallery=gallery,
-                     train_processes=train_processes)
+    base = RunConfig(method="strobenet", categories=categories, profile=profile, data=data, eval_data=eval_data,
+                     data_cache=data_cache, runs_dir=runs, reports_dir=reports, seed=seed, workers=workers,
+                     gallery=gallery, train_processes=train_processes)
     table_names = None if tables is None else tuple(t.strip() for t in tables.split(",") if t.strip())
     method_names = None if methods is None else tuple(m.strip() for m in methods.split(",") if m.strip())
     entries = user_errors(select_entries)(plan_suite(base), table_names, views_filter, method_names)

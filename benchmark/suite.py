@@ -6,8 +6,9 @@
 - View scaling: StrobeNet trained on 2 views, evaluated on 1..6 (reuses the Table 1 fit).
 - The ``mean-shape`` floor, once per setting.
 
-Each entry is a :class:`benchmark.harness.RunConfig`; finished fits are reused by the
-harness, and finished entries are recorded in ``REPORTS/suite-<profile>.json`` so a killed
+Each entry is a :class:`benchmark.harness.RunConfig`; with ``--eval-data DIR`` every run is
+scored on DIR's test split (the fits, made on the training data, are the same; the entries are
+others, since ``eval_data`` is part of their key). Finished fits are reused by the harness, and finished entries are recorded in ``REPORTS/suite-<profile>.json`` so a killed
 suite picks up at the first unfinished entry when the same command runs again.
 """
 
@@ -55,6 +56,8 @@ class SuiteEntry:
         Operational options (render and training processes, gallery PNGs, full verification) are left out, so
         resuming with other ones skips what is done."""
         fields = {k: v for k, v in asdict(self.config).items() if k not in OPERATIONAL_FIELDS}
+        if fields["eval_data"] is None:  # keys of in-distribution entries stay those made before --eval-data
+            del fields["eval_data"]
         method = get_method(self.config.method)()
         fields["method_config"] = asdict(method.make_config(self.config.profile, self.config.method_options))
         text = json.dumps(fields, sort_keys=True, default=str)
@@ -65,7 +68,8 @@ class SuiteEntry:
         views = f"{c.views} view(s)" if c.views else "no views"
         ablation = f", {c.ablation}" if c.ablation else ""
         evals = ",".join(str(v) for v in (c.eval_views or (c.views or 1,)))
-        return f"{self.table:<12} {c.method:<11} {c.setting:<9} train {views}{ablation}; eval {evals}"
+        tested = f"; tested on {c.eval_data}" if c.eval_data else ""
+        return f"{self.table:<12} {c.method:<11} {c.setting:<9} train {views}{ablation}; eval {evals}{tested}"
 
 
 def plan_suite(base: RunConfig) -> list[SuiteEntry]:

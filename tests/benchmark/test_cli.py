@@ -80,6 +80,37 @@ def test_bad_options_exit_2_with_the_valid_values(tmp_path, args, message):
     assert message in result.output
 
 
+def test_run_on_another_dataset_says_so_and_a_mismatch_exits_2_in_one_line(tmp_path, rendered_data, source_data):
+    from tests.benchmark.conftest import render_through_source
+
+    result = invoke(*run_args(tmp_path, rendered_data, "--category", "laptop", "--eval-data", source_data))
+    assert result.exit_code == 0, result.output
+    assert f"tested on {source_data} (source {source_data}-assets, manifest" in result.output
+    assert "lid: axis " in result.output and "part CD base " in result.output
+    (report,) = (tmp_path / "reports" / "runs").glob("*.json")
+    shown = invoke("report", report)
+    assert shown.exit_code == 0 and "schema 1.3" in shown.output and f"tested on {source_data}" in shown.output
+    table = invoke("leaderboard", "--reports", tmp_path / "reports", "--no-html")
+    assert table.exit_code == 0 and f"tested on {source_data} (source {source_data}-assets)" in table.output
+    assert "### Joints and parts, Table 1 runs (canonical articulation)" in table.output
+    wide = render_through_source(tmp_path / "wide", width=40, height=30, test=1)
+    result = invoke(*run_args(tmp_path, rendered_data, "--category", "laptop", "--eval-data", wide))
+    assert result.exit_code == 2
+    (line,) = [x for x in result.output.splitlines() if x.strip()]
+    assert f"--eval-data {wide}: field 'config.width' is 40, but the training data" in line
+
+
+def test_suite_passes_eval_data_to_every_run(tmp_path, monkeypatch):
+    from benchmark import suite as suite_module
+
+    seen = []
+    monkeypatch.setattr(suite_module, "run_benchmark", lambda config, log=print: seen.append(config.eval_data))
+    result = invoke("suite", "--profile", "smoke", "--category", "laptop", "--eval-data", tmp_path, "--reports",
+                    tmp_path / "reports", "--tables", "table1", "--methods", "mean-shape")
+    assert result.exit_code == 0, result.output
+    assert seen == [tmp_path] and "tested on" in result.output  # table 1 has one mean-shape run
+
+
 def test_unknown_category_lists_the_dataset_categories(tmp_path, fake_data):
     result = invoke(*run_args(tmp_path, fake_data, "--category", "sofa"))
     assert result.exit_code == 2

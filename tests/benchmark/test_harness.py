@@ -1,7 +1,9 @@
 """``run_benchmark`` end to end on tiny datasets: fit, reuse, evaluate, report, rank; and its refusals."""
 
 import json
+import re
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -447,3 +449,92 @@ def test_an_older_mean_shape_fit_is_refitted_by_the_harness(tmp_path, fake_data)
                                       log=lines.append).reports
     assert any("cannot reload" in line and "fitting again" in line for line in lines)
     assert report["categories"]["laptop"]["joints"]["lid"]["axis_deg"]["mean"] == pytest.approx(0.0, abs=1e-3)
+
+
+# ------------------------------------------------------------------ --eval-data
+def test_a_fit_is_scored_on_another_dataset_and_reported_apart(tmp_path, rendered_data, source_data):
+    from benchmark.harness import dataset_origin
+
+    run = config(tmp_path, rendered_data, categories=("laptop",))
+    own = run_benchmark(run, log=lambda s: None)
+    lines = []
+    other = run_benchmark(replace(run, eval_data=source_data), log=lines.append)
+    assert any("reusing the fit" in line for line in lines)  # fitted on the training data, as before
+    ((_, path, report),) = other.reports
+    assert report["dataset"]["root"] == str(rendered_data) and report["dataset"]["origin"]["kind"] == "procedural"
+    scored = report["eval_dataset"]
+    assert scored["root"] == str(source_data) and scored["origin"] == dataset_origin(open_dataset(source_data))
+    assert scored["origin"]["kind"] == "source" and scored["origin"]["source"].endswith("data-assets")
+    assert scored["manifest_sha256"] != report["dataset"]["manifest_sha256"]
+    tested = {s["instance"] for s in report["samples"]}
+    assert tested == {k.name for k in open_dataset(source_data).instances("laptop", "test")} and len(tested) == 2
+    assert report["categories"]["laptop"]["iou"]["n"] == 4  # 2 source laptops x 2 poses
+    assert report["categories"]["laptop"]["joints"]["lid"]["axis_deg"]["n"] == 4
+    assert other.outcomes == ["added"]  # its own key: the in-distribution entry stays
+    board = read_leaderboard(other.leaderboard)
+    assert sorted(bool(e.get("eval_dataset")) for e in board["entries"]) == [False, True]
+    assert own.reports[0][2]["eval_dataset"] is None
+    again = run_benchmark(replace(run, eval_data=source_data), log=lambda s: None)
+    assert again.reused == [1] and again.reports[0][1] == path  # reused only for the same scored data
+    assert run_benchmark(run, log=lambda s: None).reports[0][1] == own.reports[0][1]
+    assert run_benchmark(replace(run, eval_data=rendered_data), log=lambda s: None).reports[0][2]["eval_dataset"] \
+        is None  # its own data named again: in-distribution
+
+
+def edited_copy(source: Path, folder: Path, edit) -> Path:
+    import shutil
+
+    shutil.copytree(source, folder)
+    manifest = json.loads((folder / "manifest.json").read_text())
+    edit(manifest)
+    (folder / "manifest.json").write_text(json.dumps(manifest))
+    return folder
+
+
+@pytest.mark.parametrize(("edit", "field"), [
+    (lambda m: m["config"].update(width=48), "config.width"),
+    (lambda m: m["config"].update(height=36), "config.height"),
+    (lambda m: m["categories"]["laptop"].update(parts=["base", "screen"]), "categories.laptop.parts"),
+    (lambda m: m["categories"]["laptop"]["joints"][0].update(type="prismatic"), "categories.laptop.joints[0].type"),
+    (lambda m: m["categories"]["laptop"]["joints"][0].update(canonical=0.0), "categories.laptop.joints[0].canonical"),
+    (lambda m: m["categories"]["laptop"].update(joints=[]), "categories.laptop.joints"),
+])
+def test_eval_data_that_would_make_scores_meaningless_is_refused_naming_the_field(tmp_path, rendered_data,
+                                                                                  source_data, edit, field):
+    other = edited_copy(source_data, tmp_path / "other", edit)
+    with pytest.raises(ValueError, match=rf"--eval-data {other}: field '{re.escape(field)}'") as error:
+        run_benchmark(config(tmp_path, rendered_data, categories=("laptop",), eval_data=other), log=lambda s: None)
+    assert "\n" not in str(error.value) and str(rendered_data) in str(error.value)
+    assert not (tmp_path / "runs").exists()  # refused before anything was fitted
+
+
+def test_eval_data_of_another_category_is_refused(tmp_path, rendered_data):
+    from tests.benchmark.conftest import render_through_source
+
+    ovens = render_through_source(tmp_path / "ovens", "oven", test=1)
+    with pytest.raises(ValueError, match=rf"--eval-data {ovens}: field 'categories': no category 'laptop' \(it has "
+                                         r"oven\)"):
+        run_benchmark(config(tmp_path, rendered_data, categories=("laptop",), eval_data=ovens), log=lambda s: None)
+
+
+def test_the_origin_of_a_category_derived_from_urdfs_is_recorded_and_it_is_another_category(tmp_path,
+                                                                                             rendered_data):
+    from benchmark.harness import dataset_origin
+    from tests.benchmark.conftest import render_through_source
+
+    derived = render_through_source(tmp_path / "derived", test=1, derive=True)
+    origin = dataset_origin(open_dataset(derived))
+    assert origin["kind"] == "source" and origin["derived_category"] == "laptop_00500"
+    with pytest.raises(ValueError, match="field 'categories': no category 'laptop' \\(it has laptop_00500\\)"):
+        run_benchmark(config(tmp_path, rendered_data, categories=("laptop",), eval_data=derived), log=lambda s: None)
+
+
+def test_eval_data_shards_are_checked_like_the_training_data(tmp_path, rendered_data, source_data):
+    import shutil
+
+    shutil.copytree(source_data, tmp_path / "other")
+    (shard,) = [p for p in (tmp_path / "other").rglob("*.h5")][:1]
+    flip_byte(shard)
+    with pytest.raises(DatasetError, match="sha256 differs from the manifest"):
+        run_benchmark(config(tmp_path, rendered_data, categories=("laptop",), eval_data=tmp_path / "other"),
+                      log=lambda s: None)

@@ -158,4 +158,23 @@ def test_every_run_field_is_either_part_of_a_suite_entrys_identity_or_operationa
 
     identity = {f.name for f in fields(RunConfig)} - set(suite_module.OPERATIONAL_FIELDS)
     assert identity == {"method", "categories", "setting", "views", "eval_views", "profile", "data", "data_cache",
-                        "runs_dir", "reports_dir", "seed", "ablation", "method_options"}
+                        "runs_dir", "reports_dir", "seed", "ablation", "method_options", "eval_data"}
+
+
+def test_eval_data_makes_other_entries_and_leaves_the_in_distribution_keys_as_they_were(tmp_path):
+    import hashlib
+    import json
+    from dataclasses import asdict
+
+    from benchmark.methods import get_method
+
+    (entry,) = select_entries(plan_suite(RunConfig(method="strobenet", profile="smoke")), ("table1",), (2,),
+                              ("strobenet",))
+    fields = {k: v for k, v in asdict(entry.config).items()
+              if k not in suite_module.OPERATIONAL_FIELDS and k != "eval_data"}  # a key made before --eval-data
+    fields["method_config"] = asdict(get_method("strobenet")().make_config("smoke", {}))
+    before = hashlib.sha256(json.dumps(fields, sort_keys=True, default=str).encode()).hexdigest()[:16]
+    assert entry.key == before
+    (other,) = select_entries(plan_suite(RunConfig(method="strobenet", profile="smoke", eval_data=tmp_path)),
+                              ("table1",), (2,), ("strobenet",))
+    assert other.key != entry.key and other.describe().endswith(f"tested on {tmp_path}")
