@@ -122,6 +122,9 @@ def _check_backend_installed(ctx, param, value):
 @click.option("--resolution", callback=_parse_resolution, metavar="WxH", help="Image size [default: 320x240].")
 @click.option("--seed", type=click.IntRange(min=0), help="Global seed [default: 0].")
 @click.option("--renderer", type=click.Choice(["pyrender", "sapien"]), help="Renderer backend [default: pyrender].")
+@click.option("--antialias/--no-antialias", default=None,
+              help="4x MSAA colour (pyrender; a second draw per view, ~1.7x the render time); depth, masks, "
+                   "part ids and NOCS stay centre-sampled [default: off].")
 @click.option("--source", type=click.Path(exists=True),
               help="Real URDF assets: a .urdf file, an asset folder (e.g. PartNet-Mobility), or a folder of them.")
 @click.option("--mapping", type=click.Path(exists=True, dir_okay=False),
@@ -147,8 +150,8 @@ def _check_backend_installed(ctx, param, value):
 @click.option("--overwrite", is_flag=True, help="Replace a dataset with another config in --out.")
 @click.option("--progress/--no-progress", default=True, show_default=True)
 @user_errors
-def render(category, recipe, poses, views, train_instances, test_instances, resolution, seed, renderer, source,
-           mapping, up, front, on_broken, out, workers, backend, address, shard, overwrite, progress):
+def render(category, recipe, poses, views, train_instances, test_instances, resolution, seed, renderer, antialias,
+           source, mapping, up, front, on_broken, out, workers, backend, address, shard, overwrite, progress):
     """Render multi-view RGB, depth, masks, NOCS/NAOCS, parts, joints and occupancy into sharded HDF5.
 
     Killed at any point, the same command resumes: complete shards are kept, the
@@ -187,7 +190,7 @@ def render(category, recipe, poses, views, train_instances, test_instances, reso
     else:
         fields["categories"] = split_names(",".join(fields["categories"]), category_names(), "recipe categories")
     overrides = {"poses": poses, "views": views, "train_instances": train_instances,
-                 "test_instances": test_instances, "seed": seed, "renderer": renderer,
+                 "test_instances": test_instances, "seed": seed, "renderer": renderer, "antialias": antialias,
                  "source": str(Path(source).resolve()) if source else None,
                  "mapping": str(Path(mapping).resolve()) if mapping else None}
     fields.update({k: v for k, v in overrides.items() if v is not None})

@@ -71,6 +71,9 @@ class RenderConfig:
     derived_category: dict | None = None   # a category table derived from a --source URDF (no --category)
     instances_per_shard: int = 4
     compression: str = "lzf"
+    # 4x MSAA colour (pyrender only): a second, shaded draw per view, about 1.7x the render time;
+    # depth, masks, part ids and NOCS/NAOCS stay centre-sampled and identical either way
+    antialias: bool = False
     occupancy: OccupancyConfig = field(default_factory=OccupancyConfig)
     scene: SceneConfig = field(default_factory=SceneConfig)
 
@@ -84,6 +87,8 @@ class RenderConfig:
                 raise ValueError(f"{name} must be >= 0, got {value}")
         if self.compression not in ("lzf", "gzip", "none"):
             raise ValueError(f"compression must be lzf, gzip or none, got {self.compression!r}")
+        if self.antialias and self.renderer != "pyrender":
+            raise ValueError(f"antialias is a pyrender option, got renderer {self.renderer!r}")
         if not self.categories:
             raise ValueError("at least one category is needed")
 

@@ -72,9 +72,16 @@ class Appearance:
 
 @dataclass
 class RenderedView:
-    """rgb (H, W, 3) uint8; depth (H, W) float32 z-depth metres; part_ids (H, W) uint8 (0 = background)."""
+    """rgb (H, W, 3) uint8; depth (H, W) float32 z-depth metres; part_ids (H, W) uint8 (0 = background).
+
+    nocs / naocs: (H, W, 3) float32 NOCS and NAOCS maps (0 on background), from backends that
+    draw them (asked for with the NOCS transforms); None where the caller must make them from
+    depth and part ids (:func:`datagen.nocs.nocs_maps`).
+    """
 
     rgb: np.ndarray
     depth: np.ndarray
     part_ids: np.ndarray
     timings: dict = field(default_factory=dict)
+    nocs: np.ndarray | None = None
+    naocs: np.ndarray | None = None

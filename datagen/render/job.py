@@ -268,7 +268,7 @@ def _renderer(config: RenderConfig):
     """One renderer per process and settings (EGL contexts cannot be shared across processes)."""
     from datagen.render import make_renderer
 
-    key = (config.renderer, config.width, config.height)
+    key = (config.renderer, config.width, config.height, config.antialias)
     if key not in _RENDERERS:
         _RENDERERS[key] = make_renderer(*key)
     return _RENDERERS[key]
@@ -386,11 +386,13 @@ def render_instance(h5: h5py.File, ref: InstanceRef, config: RenderConfig, volum
             view_seed = derive_seed(*seed_keys, "view", t, v)
             view = sample_view(np.random.default_rng(view_seed), category, obj, frame, pose, W, H, config.scene)
             t0 = time.perf_counter()
-            out = renderer.render(part_poses, view.camera, view.appearance)
+            out = renderer.render(part_poses, view.camera, view.appearance, nocs_from_world, naocs_from_nocs)
             t1 = time.perf_counter()
             mask = out.part_ids > 0
             rgb = apply_gamma(np.where(mask[..., None], out.rgb, view.background), view.gamma)
-            nocs, naocs = nocs_maps(out.depth, out.part_ids, view.camera, nocs_from_world, naocs_from_nocs)
+            if out.nocs is None:  # a backend without NOCS targets: back-project its depth
+                out.nocs, out.naocs = nocs_maps(out.depth, out.part_ids, view.camera, nocs_from_world,
+                                                naocs_from_nocs)
             cam_from_nocs = view.camera.extrinsics @ world_from_nocs
             t2 = time.perf_counter()
             vg = g["views"]
@@ -400,8 +402,8 @@ def render_instance(h5: h5py.File, ref: InstanceRef, config: RenderConfig, volum
             # conversions made these writes about 2x slower (measured, benchmark perf datagen)
             vg["mask"][t, v] = mask.view(np.uint8)
             vg["part_ids"][t, v] = out.part_ids
-            vg["nocs"][t, v] = nocs.astype(np.float16)
-            vg["naocs"][t, v] = naocs.astype(np.float16)
+            vg["nocs"][t, v] = out.nocs.astype(np.float16)
+            vg["naocs"][t, v] = out.naocs.astype(np.float16)
             vg["intrinsics"][t, v] = view.camera.intrinsics
             vg["extrinsics"][t, v] = view.camera.extrinsics
             vg["joint_pivot_cam"][t, v] = pivots @ cam_from_nocs[:3, :3].T + cam_from_nocs[:3, 3]

@@ -39,6 +39,7 @@ def test_cli_render_writes_a_dataset(box_lid_manifests, tmp_path):
     (["--category", "box_lid", "--resolution", "320by240"], "expected WIDTHxHEIGHT"),
     (["--category", "box_lid", "--shard", "4/4"], "expected 0 <= i < N"),
     (["--recipe", "nonexistent"], "Unknown recipe 'nonexistent'"),
+    (["--category", "box_lid", "--renderer", "sapien", "--antialias"], "antialias is a pyrender option"),
     ([], "give --category, --recipe or --source"),
 ])
 def test_bad_input_exits_2_and_writes_nothing(box_lid_manifests, tmp_path, args, message):

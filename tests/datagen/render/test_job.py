@@ -161,6 +161,19 @@ def test_identical_arrays_whatever_the_worker_count(box_lid_manifests, tmp_path)
         np.testing.assert_array_equal(one[key], two[key], err_msg=key)
 
 
+def test_antialias_changes_the_colour_only(box_lid_manifests, tmp_path):
+    small = dict(train_instances=1, test_instances=0)
+    run(tiny_config(**small), tmp_path / "plain", progress=False)
+    run(tiny_config(antialias=True, **small), tmp_path / "msaa", progress=False)
+    plain, msaa = dataset_arrays(tmp_path / "plain"), dataset_arrays(tmp_path / "msaa")
+    assert plain.keys() == msaa.keys()
+    for key in plain:
+        if key.endswith("views/rgb"):
+            assert not np.array_equal(plain[key], msaa[key])
+        else:
+            np.testing.assert_array_equal(plain[key], msaa[key], err_msg=key)
+
+
 def test_rerun_skips_complete_shards_and_other_config_refuses(box_lid_manifests, tmp_path):
     out = tmp_path / "data"
     run(tiny_config(), out, progress=False)
