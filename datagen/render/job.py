@@ -1,20 +1,26 @@
 """``datagen render``: plan a dataset, render its shards (in parallel, resumably), write the manifest.
 
-Work unit = one shard = whole instances of one (category, split), so multi-view
-sets across articulations stay inside one file. Every pose and view derives its
-seed from (seed, category, split, instance, pose, view): outputs do not depend
-on ``--workers`` or ``--shard``. A shard is written to a temporary name and
-renamed when complete; a rerun skips complete shards; the manifest comes last.
+A shard holds whole instances of one (category, split), so multi-view sets
+across articulations stay inside one file. The local process pool renders one
+instance per task (into a partial file of its own) and assembles each shard
+from them when its last instance is done; one process, and each Ray task,
+renders a whole shard. Every pose and view derives its seed from (seed,
+category, split, instance, pose, view): outputs do not depend on ``--workers``,
+``--backend`` or ``--shard``. A shard is written to a temporary name and renamed
+when complete; a rerun removes partial files, skips complete shards and writes
+the manifest last.
 """
 
 from __future__ import annotations
 
 import itertools
 import json
+import multiprocessing.connection
 import os
 import shutil
 import sys
 import tempfile
+import threading
 import time
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, wait
@@ -431,33 +437,84 @@ def shard_complete(path: Path, config_hash: str) -> bool:
 
 
 def write_shard(shard: ShardPlan, config: RenderConfig, out: Path, volume, on_views=None) -> dict:
-    """Render ``shard`` to ``out/<relpath>`` atomically; returns its timings."""
+    """Render ``shard`` to ``out/<relpath>`` atomically, instance after instance; returns its timings."""
     final = out / shard.relpath
-    final.parent.mkdir(parents=True, exist_ok=True)
-    for stale in final.parent.glob(f"{final.name}.partial-*"):  # left by a killed run
-        stale.unlink(missing_ok=True)
-    partial = final.with_name(f"{final.name}.partial-{os.getpid()}")
+    prepare_shard(final)
     timings: dict[str, float] = {}
+
+    def fill(h5: h5py.File) -> None:
+        for ref in shard.instances:
+            for key, value in render_instance(h5, ref, config, volume, on_views).items():
+                timings[key] = timings.get(key, 0.0) + value
+
+    _write_atomically(final, shard, config, fill)
+    return timings
+
+
+def prepare_shard(final: Path) -> None:
+    """Make ``final``'s folder and remove what a killed run left of it (its partial files)."""
+    final.parent.mkdir(parents=True, exist_ok=True)
+    for stale in final.parent.glob(f"{final.name}.partial-*"):
+        stale.unlink(missing_ok=True)
+
+
+def write_instance(shard: ShardPlan, ref: InstanceRef, config: RenderConfig, out: Path, volume,
+                   on_views=None) -> tuple[str, dict]:
+    """Render one instance of ``shard`` into a partial file of its own beside the shard, for
+    :func:`assemble_shard` (so that the instances of one shard can render in parallel); returns
+    the file's path and the timings. Call :func:`prepare_shard` for the shard first."""
+    final = out / shard.relpath
+    path = final.with_name(f"{final.name}.partial-{ref.name}-{os.getpid()}")
+    try:
+        with h5py.File(path, "w", libver="latest") as h5:
+            timings = render_instance(h5, ref, config, volume, on_views)
+    except OSError as error:
+        path.unlink(missing_ok=True)
+        raise OSError(f"writing instance {ref.name} of shard {final}: {_write_failure(final, error)}") from error
+    return str(path), timings
+
+
+def assemble_shard(shard: ShardPlan, config: RenderConfig, out: Path, parts: dict[str, str]) -> float:
+    """Write ``shard`` atomically from the instance files of :func:`write_instance` (``parts``:
+    instance name -> path; groups copied as stored, compressed chunks and all), then delete them.
+    Returns the seconds taken."""
+    start = time.perf_counter()
+
+    def fill(h5: h5py.File) -> None:
+        for ref in shard.instances:
+            with h5py.File(parts[ref.name], "r") as part:
+                part.copy(part[ref.name], h5, name=ref.name)
+
+    _write_atomically(out / shard.relpath, shard, config, fill)
+    for path in parts.values():
+        Path(path).unlink(missing_ok=True)
+    return time.perf_counter() - start
+
+
+def _write_atomically(final: Path, shard: ShardPlan, config: RenderConfig, fill: Callable[[h5py.File], None]) -> None:
+    """Write the shard file ``final`` under a temporary name: root attributes, ``fill(h5)``, then
+    ``complete``, fsync and rename into place."""
+    partial = final.with_name(f"{final.name}.partial-{os.getpid()}")
     try:
         with h5py.File(partial, "w", libver="latest") as h5:
             h5.attrs.update({"format_version": FORMAT_VERSION, "category": shard.category, "split": shard.split,
                              "shard_index": shard.index, "config_hash": config.hash, "complete": False,
                              "instances": [r.name for r in shard.instances]})
-            for ref in shard.instances:
-                for key, value in render_instance(h5, ref, config, volume, on_views).items():
-                    timings[key] = timings.get(key, 0.0) + value
+            fill(h5)
             h5.attrs["complete"] = True
         with open(partial, "rb") as f:
             os.fsync(f.fileno())
         os.replace(partial, final)
     except OSError as error:
         partial.unlink(missing_ok=True)
-        free = shutil.disk_usage(final.parent).free
-        reason = f"the disk is full ({free} bytes free)" if free < DISK_FULL_BYTES else (error.strerror or error)
-        raise OSError(f"writing shard {final}: {reason}") from error
+        raise OSError(f"writing shard {final}: {_write_failure(final, error)}") from error
     finally:
         partial.unlink(missing_ok=True)
-    return timings
+
+
+def _write_failure(final: Path, error: OSError) -> str:
+    free = shutil.disk_usage(final.parent).free
+    return f"the disk is full ({free} bytes free)" if free < DISK_FULL_BYTES else (error.strerror or str(error))
 
 
 # ------------------------------------------------------------------- manifest
@@ -561,10 +618,62 @@ def _init_worker(queue) -> None:
     # llvmpipe starts one raster thread per core in every process; with one worker
     # per core they only contend (measured: 1.5x faster renders with 1 thread each).
     os.environ.setdefault("LP_NUM_THREADS", "1")
+    # a worker outlived a `kill -9` of the run and kept rendering into a shard that the next
+    # run resumes: leave as soon as the parent is gone
+    parent = multiprocessing.parent_process()
+    if parent is not None:
+        threading.Thread(target=_exit_with, args=(parent.sentinel,), daemon=True).start()
 
 
-def _worker(shard: ShardPlan, config: RenderConfig, out: str, volume) -> dict:
-    return write_shard(shard, config, Path(out), volume, on_views=lambda n: _QUEUE.put(n))
+def _exit_with(sentinel) -> None:
+    multiprocessing.connection.wait([sentinel])
+    os._exit(1)
+
+
+def _worker(shard: ShardPlan, ref: InstanceRef, config: RenderConfig, out: str, volume) -> tuple[str, dict]:
+    return write_instance(shard, ref, config, Path(out), volume, on_views=lambda n: _QUEUE.put(n))
+
+
+def _render_instances_in_pool(todo: list[ShardPlan], config: RenderConfig, out: Path, volumes: dict, workers: int,
+                              on_views: Callable[[int], None]) -> dict:
+    """Render ``todo`` on ``workers`` processes, one task per instance, in plan order: every
+    worker stays busy until the last instance (a task per shard left one worker idle through
+    the last shard). Each shard is assembled from its instance files, in the plan's order,
+    as soon as its last instance is done. Returns the summed timings."""
+    timings: dict[str, float] = {}
+    for shard in todo:
+        prepare_shard(out / shard.relpath)
+    parts: dict[str, dict[str, str]] = {s.relpath: {} for s in todo}
+    ctx = get_context("spawn")
+    # views done, from the workers (inherited at their start; no manager process that a kill -9
+    # of this one would leave behind)
+    queue = ctx.Queue()
+    units = [(s, ref) for s in todo for ref in s.instances]
+    with ProcessPoolExecutor(min(workers, len(units)), mp_context=ctx, initializer=_init_worker,
+                             initargs=(queue,)) as pool:
+        pending = {pool.submit(_worker, s, ref, config, str(out), volumes[s.category]): (s, ref) for s, ref in units}
+        try:
+            while pending:
+                done, _ = wait(pending, timeout=0.2)
+                while not queue.empty():
+                    on_views(queue.get())
+                for future in done:
+                    shard, ref = pending.pop(future)
+                    path, t = future.result()
+                    for key, value in t.items():
+                        timings[key] = timings.get(key, 0.0) + value
+                    parts[shard.relpath][ref.name] = path
+                    if len(parts[shard.relpath]) == len(shard.instances):
+                        timings["write"] = timings.get("write", 0.0) + assemble_shard(
+                            shard, config, out, parts[shard.relpath])
+        except BaseException:
+            for future in pending:  # fail now, not after every queued instance has rendered
+                future.cancel()
+            raise
+    while not queue.empty():  # the workers have exited: everything they sent is here
+        on_views(queue.get())
+    queue.close()
+    return timings
 
 
 @dataclass
@@ -613,26 +722,11 @@ def run(config: RenderConfig, out: str | Path, workers: int = 1, shard: tuple[in
             for t in render_on_ray(todo, config, out, plan.volumes, workers, address,
                                    on_views=bar.update if progress else None):
                 add(t)
-        elif workers == 1 or len(todo) <= 1:
+        elif workers == 1 or sum(len(s.instances) for s in todo) <= 1:
             for s in todo:
                 add(write_shard(s, config, out, plan.volumes[s.category], on_views=bar.update))
         else:
-            ctx = get_context("spawn")
-            # the manager (a server process for the progress queue) must be shut down, or it outlives us
-            with ctx.Manager() as manager:
-                queue = manager.Queue()
-                with ProcessPoolExecutor(min(workers, len(todo)), mp_context=ctx, initializer=_init_worker,
-                                         initargs=(queue,)) as pool:
-                    futures = {pool.submit(_worker, s, config, str(out), plan.volumes[s.category]) for s in todo}
-                    pending = futures
-                    while pending:
-                        done, pending = wait(pending, timeout=0.2)
-                        while not queue.empty():
-                            bar.update(queue.get())
-                        for future in done:
-                            add(future.result())
-                    while not queue.empty():
-                        bar.update(queue.get())
+            add(_render_instances_in_pool(todo, config, out, plan.volumes, workers, bar.update))
     complete = all(shard_complete(out / s.relpath, config.hash) for s in plan.shards)
     manifest = write_manifest(out, plan) if complete else None
     return RunResult(manifest, [s.relpath for s in todo], skipped, timings, time.perf_counter() - start)

@@ -63,10 +63,11 @@ def test_unwritable_output_is_a_clean_error(box_lid_manifests, tmp_path):
 
 
 @pytest.mark.slow
-def test_kill_9_then_rerun_gives_the_uninterrupted_dataset(box_lid_manifests, tmp_path):
+@pytest.mark.parametrize("workers", ["1", "2"])  # 2: killed with instance files of the test shard about
+def test_kill_9_then_rerun_gives_the_uninterrupted_dataset(box_lid_manifests, tmp_path, workers):
     killed = tmp_path / "killed"
     # 3 train instances fill shard 0; 4 test instances keep shard 1 busy when we kill
-    command = [sys.executable, "-m", "datagen.cli", "render", *TINY, "--test-instances", "4", "--workers", "1",
+    command = [sys.executable, "-m", "datagen.cli", "render", *TINY, "--test-instances", "4", "--workers", workers,
                "--out", str(killed)]
     process = subprocess.Popen(command, env=os.environ.copy(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     deadline = time.time() + 60

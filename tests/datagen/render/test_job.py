@@ -161,6 +161,29 @@ def test_identical_arrays_whatever_the_worker_count(box_lid_manifests, tmp_path)
         np.testing.assert_array_equal(one[key], two[key], err_msg=key)
 
 
+def test_instance_tasks_assemble_the_same_shards_as_one_process(box_lid_manifests, tmp_path):
+    # 3 train instances in shards of 2 (one shard assembled from two workers' instances) + 1 test
+    config = tiny_config(train_instances=3, instances_per_shard=2)
+    run(config, tmp_path / "one", workers=1, progress=False)
+    result = run(config, tmp_path / "two", workers=2, progress=False)
+    assert [s["instances"] for s in result.manifest["shards"]] == [["train_00000", "train_00001"], ["train_00002"],
+                                                                   ["test_00000"]]
+    one, two = dataset_arrays(tmp_path / "one"), dataset_arrays(tmp_path / "two")
+    assert one.keys() == two.keys() and len(one) > 40
+    for key in one:
+        np.testing.assert_array_equal(one[key], two[key], err_msg=key)
+    for relpath in ("box_lid/train/shard-00000.h5", "box_lid/test/shard-00000.h5"):
+        with h5py.File(tmp_path / "one" / relpath, "r") as a, h5py.File(tmp_path / "two" / relpath, "r") as b:
+            assert list(a) == list(b)
+            for x, y in [(a, b)] + [(a[name], b[name]) for name in a]:
+                assert sorted(x.attrs) == sorted(y.attrs)
+                for key in x.attrs:
+                    np.testing.assert_array_equal(x.attrs[key], y.attrs[key], err_msg=key)
+            for name in a:
+                assert a[f"{name}/views/rgb"].compression == b[f"{name}/views/rgb"].compression
+    assert not list((tmp_path / "two").rglob("*.partial-*"))
+
+
 def test_antialias_changes_the_colour_only(box_lid_manifests, tmp_path):
     small = dict(train_instances=1, test_instances=0)
     run(tiny_config(**small), tmp_path / "plain", progress=False)
