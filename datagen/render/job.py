@@ -54,6 +54,11 @@ VOLUME_INSTANCES, VOLUME_STEPS = 16, 5
 #: beyond it (robot arms) from a conservative bound on each part's reach (:func:`_reach_balls`).
 VOLUME_GRID_JOINTS = 3
 RUN_RECORD = ".datagen/run.json"
+#: Where a worker's time goes, as :func:`render_instance` reports it (seconds): loading the
+#: asset (and, once per process, the renderer); sampling poses and views (cameras, lights,
+#: backgrounds); the render pass; maps (compositing, dtype conversion, camera-frame labels);
+#: occupancy labels; storage (HDF5 writes and compression, shard assembly).
+STAGES = ("asset", "sample", "render", "maps", "occupancy", "write")
 #: Free space below which a failed write is reported as a full disk.
 DISK_FULL_BYTES = 16 << 20
 
@@ -286,20 +291,16 @@ def _create(group: h5py.Group, name: str, shape, dtype, config: RenderConfig, ch
                                 compression=compression if chunks else None)
 
 
-def _write_occupancy(group: h5py.Group, prefix: str, samples, index=None) -> None:
-    arrays = {"occ_points": samples.points.astype(np.float16), "occ_labels": samples.labels,
-              "surface_points": samples.surface_points.astype(np.float16),
-              "surface_normals": samples.surface_normals.astype(np.float16)}
-    for key, value in arrays.items():
-        if index is None:
-            group.create_dataset(f"{prefix}/{key}", data=value)
-        else:
-            group[f"{prefix}/{key}"][index] = value
+def _occupancy_arrays(samples) -> dict[str, np.ndarray]:
+    """The stored occupancy arrays of ``samples`` by dataset name, in their stored dtypes."""
+    return {"occ_points": samples.points.astype(np.float16), "occ_labels": samples.labels,
+            "surface_points": samples.surface_points.astype(np.float16),
+            "surface_normals": samples.surface_normals.astype(np.float16)}
 
 
 def render_instance(h5: h5py.File, ref: InstanceRef, config: RenderConfig, volume, on_views=None) -> dict:
     """Render every pose and view of ``ref`` into group ``/<ref.name>`` of ``h5``; returns timings (s)."""
-    timings = dict.fromkeys(("asset", "render", "maps", "occupancy", "write"), 0.0)
+    timings = dict.fromkeys(STAGES, 0.0)
     t0 = time.perf_counter()
     category = category_of(ref.category, config)
     obj, scale = instance_object(ref, config)
@@ -338,49 +339,52 @@ def render_instance(h5: h5py.File, ref: InstanceRef, config: RenderConfig, volum
     samples = occupancy_samples(canonical_parts, (np.full(3, -pad), np.full(3, 1 + pad)), occ.near, occ.uniform,
                                 occ.surface, (occ.sigma_far, occ.sigma_near), rng_for(*seed_keys, "occupancy"))
     timings["occupancy"] += time.perf_counter() - t0
-    _write_occupancy(g, "canonical", samples)
+    for key, value in _occupancy_arrays(samples).items():
+        g.create_dataset(f"canonical/{key}", data=value)
 
     n_occ = occ.near + occ.uniform
-    for key, shape, dtype in (
+    # per-pose and per-view labels are small: kept here and written once at the end
+    pose_labels = {key: np.zeros(shape, dtype) for key, shape, dtype in (
         ("joint_values", (T, J), np.float64), ("joint_pivot", (T, J, 3), np.float32),
         ("joint_axis", (T, J, 3), np.float32), ("joint_value", (T, J), np.float32),
-        ("object_pose", (T, 4, 4), np.float64), ("occ_points", (T, n_occ, 3), np.float16),
-        ("occ_labels", (T, n_occ), np.uint8), ("surface_points", (T, occ.surface, 3), np.float16),
-        ("surface_normals", (T, occ.surface, 3), np.float16),
-    ):
-        _create(g, f"poses/{key}", shape, dtype, config)
-    image_sets = {
-        "rgb": ((T, V, H, W, 3), np.uint8), "depth": ((T, V, H, W), np.float32), "mask": ((T, V, H, W), np.uint8),
-        "part_ids": ((T, V, H, W), np.uint8), "nocs": ((T, V, H, W, 3), np.float16),
-        "naocs": ((T, V, H, W, 3), np.float16),
-    }
-    for key, (shape, dtype) in image_sets.items():
-        _create(g, f"views/{key}", shape, dtype, config, chunks=(1, 1, *shape[2:]))
-    for key, shape, dtype in (
+        ("object_pose", (T, 4, 4), np.float64))}
+    view_labels = {key: np.zeros(shape, dtype) for key, shape, dtype in (
         ("intrinsics", (T, V, 3, 3), np.float64), ("extrinsics", (T, V, 4, 4), np.float64),
         ("joint_pivot_cam", (T, V, J, 3), np.float32), ("joint_axis_cam", (T, V, J, 3), np.float32),
-        ("gamma", (T, V), np.float32), ("seed", (T, V), np.int64),
-    ):
-        _create(g, f"views/{key}", shape, dtype, config)
+        ("gamma", (T, V), np.float32), ("seed", (T, V), np.int64))}
+    occupancy = {key: _create(g, f"poses/{key}", shape, dtype, config) for key, shape, dtype in (
+        ("occ_points", (T, n_occ, 3), np.float16), ("occ_labels", (T, n_occ), np.uint8),
+        ("surface_points", (T, occ.surface, 3), np.float16), ("surface_normals", (T, occ.surface, 3), np.float16))}
+    image_sets = {
+        "rgb": ((H, W, 3), np.uint8), "depth": ((H, W), np.float32), "mask": ((H, W), np.uint8),
+        "part_ids": ((H, W), np.uint8), "nocs": ((H, W, 3), np.float16), "naocs": ((H, W, 3), np.float16),
+    }
+    # one chunk per view; the V views of a pose are gathered here and written in one call per
+    # array (dataset handles kept: each h5py group lookup and small write costs ~0.1-0.2 ms)
+    images = {key: _create(g, f"views/{key}", (T, V, *shape), dtype, config, chunks=(1, 1, *shape))
+              for key, (shape, dtype) in image_sets.items()}
+    pose_images = {key: np.empty((V, *shape), dtype) for key, (shape, dtype) in image_sets.items()}
 
     probe = CollisionProbe(obj, canonical, rng_for(*seed_keys, "probes"))
     for t in range(T):
+        t0 = time.perf_counter()
         pose = sample_pose(rng_for(*seed_keys, "pose", t), category, obj, frame, config.scene, probe)
         labels = joint_labels(obj, pose.values, canonical, frame)
         naocs_from_nocs = np.concatenate([np.eye(4)[None], np.linalg.inv(part_motions(labels, P))])
+        timings["sample"] += time.perf_counter() - t0
         t0 = time.perf_counter()
         posed_parts = [m.apply_transform(frame.matrix) for m in obj.posed_part_meshes(pose.values)]
         posed = occupancy_samples(posed_parts, volume, occ.near, occ.uniform, occ.surface,
                                   (occ.sigma_far, occ.sigma_near), rng_for(*seed_keys, "occupancy", t))
         timings["occupancy"] += time.perf_counter() - t0
         t0 = time.perf_counter()
-        p = g["poses"]
-        p["joint_values"][t] = pose.values
-        p["joint_pivot"][t] = [lab.pivot for lab in labels]
-        p["joint_axis"][t] = [lab.axis for lab in labels]
-        p["joint_value"][t] = [lab.value for lab in labels]
-        p["object_pose"][t] = pose.object_pose
-        _write_occupancy(g, "poses", posed, t)
+        pose_labels["joint_values"][t] = pose.values
+        pose_labels["joint_pivot"][t] = [lab.pivot for lab in labels]
+        pose_labels["joint_axis"][t] = [lab.axis for lab in labels]
+        pose_labels["joint_value"][t] = [lab.value for lab in labels]
+        pose_labels["object_pose"][t] = pose.object_pose
+        for key, value in _occupancy_arrays(posed).items():
+            occupancy[key][t] = value
         timings["write"] += time.perf_counter() - t0
 
         part_poses = pose.object_pose @ obj.part_transforms(pose.values)
@@ -389,40 +393,47 @@ def render_instance(h5: h5py.File, ref: InstanceRef, config: RenderConfig, volum
         pivots = np.array([lab.pivot for lab in labels]).reshape(J, 3)
         axes = np.array([lab.axis for lab in labels]).reshape(J, 3)
         for v in range(V):
+            t0 = time.perf_counter()
             view_seed = derive_seed(*seed_keys, "view", t, v)
             view = sample_view(np.random.default_rng(view_seed), category, obj, frame, pose, W, H, config.scene)
-            t0 = time.perf_counter()
-            out = renderer.render(part_poses, view.camera, view.appearance, nocs_from_world, naocs_from_nocs)
             t1 = time.perf_counter()
+            out = renderer.render(part_poses, view.camera, view.appearance, nocs_from_world, naocs_from_nocs)
+            t2 = time.perf_counter()
             mask = out.part_ids > 0
-            rgb = apply_gamma(np.where(mask[..., None], out.rgb, view.background), view.gamma)
             if out.nocs is None:  # a backend without NOCS targets: back-project its depth
                 out.nocs, out.naocs = nocs_maps(out.depth, out.part_ids, view.camera, nocs_from_world,
                                                 naocs_from_nocs)
+            # stored dtypes converted here, in numpy: HDF5's own float32 -> float16 and bool -> uint8
+            # conversions made the writes about 2x slower (measured, benchmark perf datagen)
+            pose_images["rgb"][v] = apply_gamma(np.where(mask[..., None], out.rgb, view.background), view.gamma)
+            pose_images["depth"][v] = out.depth
+            pose_images["mask"][v] = mask
+            pose_images["part_ids"][v] = out.part_ids
+            pose_images["nocs"][v] = out.nocs
+            pose_images["naocs"][v] = out.naocs
             cam_from_nocs = view.camera.extrinsics @ world_from_nocs
-            t2 = time.perf_counter()
-            vg = g["views"]
-            vg["rgb"][t, v] = rgb
-            vg["depth"][t, v] = out.depth
-            # stored dtypes converted here: HDF5's own float32 -> float16 and bool -> uint8
-            # conversions made these writes about 2x slower (measured, benchmark perf datagen)
-            vg["mask"][t, v] = mask.view(np.uint8)
-            vg["part_ids"][t, v] = out.part_ids
-            vg["nocs"][t, v] = out.nocs.astype(np.float16)
-            vg["naocs"][t, v] = out.naocs.astype(np.float16)
-            vg["intrinsics"][t, v] = view.camera.intrinsics
-            vg["extrinsics"][t, v] = view.camera.extrinsics
-            vg["joint_pivot_cam"][t, v] = pivots @ cam_from_nocs[:3, :3].T + cam_from_nocs[:3, 3]
+            view_labels["intrinsics"][t, v] = view.camera.intrinsics
+            view_labels["extrinsics"][t, v] = view.camera.extrinsics
+            view_labels["joint_pivot_cam"][t, v] = pivots @ cam_from_nocs[:3, :3].T + cam_from_nocs[:3, 3]
             axes_cam = axes @ cam_from_nocs[:3, :3].T
-            vg["joint_axis_cam"][t, v] = axes_cam / np.linalg.norm(axes_cam, axis=-1, keepdims=True).clip(1e-12)
-            vg["gamma"][t, v] = view.gamma
-            vg["seed"][t, v] = view_seed
-            t3 = time.perf_counter()
-            timings["render"] += t1 - t0
-            timings["maps"] += t2 - t1
-            timings["write"] += t3 - t2
+            view_labels["joint_axis_cam"][t, v] = axes_cam / np.linalg.norm(axes_cam, axis=-1,
+                                                                            keepdims=True).clip(1e-12)
+            view_labels["gamma"][t, v] = view.gamma
+            view_labels["seed"][t, v] = view_seed
+            timings["sample"] += t1 - t0
+            timings["render"] += t2 - t1
+            timings["maps"] += time.perf_counter() - t2
+        t0 = time.perf_counter()
+        for key, value in pose_images.items():
+            images[key][t] = value
+        timings["write"] += time.perf_counter() - t0
         if on_views is not None:
             on_views(V)
+    t0 = time.perf_counter()
+    for group, arrays in (("poses", pose_labels), ("views", view_labels)):
+        for key, value in arrays.items():
+            g.create_dataset(f"{group}/{key}", data=value)
+    timings["write"] += time.perf_counter() - t0
     return timings
 
 
@@ -437,17 +448,22 @@ def shard_complete(path: Path, config_hash: str) -> bool:
 
 
 def write_shard(shard: ShardPlan, config: RenderConfig, out: Path, volume, on_views=None) -> dict:
-    """Render ``shard`` to ``out/<relpath>`` atomically, instance after instance; returns its timings."""
+    """Render ``shard`` to ``out/<relpath>`` atomically, instance after instance, through the
+    same instance files and assembly as the process pool (so the shard file is byte for byte
+    the same whichever way it was made); returns its timings."""
     final = out / shard.relpath
     prepare_shard(final)
     timings: dict[str, float] = {}
-
-    def fill(h5: h5py.File) -> None:
+    try:
+        parts = {}
         for ref in shard.instances:
-            for key, value in render_instance(h5, ref, config, volume, on_views).items():
+            parts[ref.name], t = write_instance(shard, ref, config, out, volume, on_views)
+            for key, value in t.items():
                 timings[key] = timings.get(key, 0.0) + value
-
-    _write_atomically(final, shard, config, fill)
+        timings["write"] = timings.get("write", 0.0) + assemble_shard(shard, config, out, parts)
+    except BaseException:
+        prepare_shard(final)  # no partial files left behind
+        raise
     return timings
 
 
@@ -470,7 +486,7 @@ def write_instance(shard: ShardPlan, ref: InstanceRef, config: RenderConfig, out
             timings = render_instance(h5, ref, config, volume, on_views)
     except OSError as error:
         path.unlink(missing_ok=True)
-        raise OSError(f"writing instance {ref.name} of shard {final}: {_write_failure(final, error)}") from error
+        raise OSError(f"writing shard {final} (instance {ref.name}): {_write_failure(final, error)}") from error
     return str(path), timings
 
 
@@ -649,27 +665,33 @@ def _render_instances_in_pool(todo: list[ShardPlan], config: RenderConfig, out: 
     # of this one would leave behind)
     queue = ctx.Queue()
     units = [(s, ref) for s in todo for ref in s.instances]
-    with ProcessPoolExecutor(min(workers, len(units)), mp_context=ctx, initializer=_init_worker,
-                             initargs=(queue,)) as pool:
-        pending = {pool.submit(_worker, s, ref, config, str(out), volumes[s.category]): (s, ref) for s, ref in units}
-        try:
-            while pending:
-                done, _ = wait(pending, timeout=0.2)
-                while not queue.empty():
-                    on_views(queue.get())
-                for future in done:
-                    shard, ref = pending.pop(future)
-                    path, t = future.result()
-                    for key, value in t.items():
-                        timings[key] = timings.get(key, 0.0) + value
-                    parts[shard.relpath][ref.name] = path
-                    if len(parts[shard.relpath]) == len(shard.instances):
-                        timings["write"] = timings.get("write", 0.0) + assemble_shard(
-                            shard, config, out, parts[shard.relpath])
-        except BaseException:
-            for future in pending:  # fail now, not after every queued instance has rendered
-                future.cancel()
-            raise
+    try:
+        with ProcessPoolExecutor(min(workers, len(units)), mp_context=ctx, initializer=_init_worker,
+                                 initargs=(queue,)) as pool:
+            pending = {pool.submit(_worker, s, ref, config, str(out), volumes[s.category]): (s, ref)
+                       for s, ref in units}
+            try:
+                while pending:
+                    done, _ = wait(pending, timeout=0.2)
+                    while not queue.empty():
+                        on_views(queue.get())
+                    for future in done:
+                        shard, ref = pending.pop(future)
+                        path, t = future.result()
+                        for key, value in t.items():
+                            timings[key] = timings.get(key, 0.0) + value
+                        parts[shard.relpath][ref.name] = path
+                        if len(parts[shard.relpath]) == len(shard.instances):
+                            timings["write"] = timings.get("write", 0.0) + assemble_shard(
+                                shard, config, out, parts.pop(shard.relpath))
+            except BaseException:
+                for future in pending:  # fail now, not after every queued instance has rendered
+                    future.cancel()
+                raise
+    except BaseException:
+        for relpath in parts:  # the shards not assembled: no partial files left behind
+            prepare_shard(out / relpath)
+        raise
     while not queue.empty():  # the workers have exited: everything they sent is here
         on_views(queue.get())
     queue.close()

@@ -115,7 +115,9 @@ def sample_view(rng: np.random.Generator, category: Category, obj: ArticulatedOb
     appearance = Appearance(
         pose.part_colors, pose.metallic, pose.roughness, tuple(lights),
         tuple(float(a) for a in np.full(3, rng.uniform(0.15, 0.45))),
-        tuple(float(c) for c in background.reshape(-1, 3).mean(0) / 255.0),
+        # the mean colour, as background.reshape(-1, 3).mean(0) (the sum is exact either way) in 0.4 ms, not 1
+        tuple(float(c) for c in np.einsum("ij->j", background.reshape(-1, 3), dtype=np.int64)
+              / (height * width) / 255.0),
     )
     gamma = float(rng.uniform(*scene.gamma_range))
     return ViewSample(camera, appearance, background, gamma)
@@ -124,7 +126,7 @@ def sample_view(rng: np.random.Generator, category: Category, obj: ArticulatedOb
 def apply_gamma(rgb: np.ndarray, gamma: float) -> np.ndarray:
     """uint8 image -> uint8 image with ``out = 255 (in / 255) ** gamma``."""
     table = np.round(255.0 * (np.arange(256) / 255.0) ** gamma).astype(np.uint8)
-    return table[rgb]
+    return np.take(table, rgb)  # as table[rgb], twice as fast
 
 
 def procedural_background(rng: np.random.Generator, height: int, width: int, textured: float) -> np.ndarray:
@@ -133,7 +135,10 @@ def procedural_background(rng: np.random.Generator, height: int, width: int, tex
     a, b = (np.array(_random_color(rng)) for _ in range(2))
     if rng.random() >= textured:
         return np.broadcast_to((a * 255).astype(np.uint8), (height, width, 3)).copy()
-    ys, xs = np.mgrid[0:height, 0:width] / max(height, width)
+    # pixel coordinates as a column and a row, broadcast (the same values as a full mgrid, at a
+    # fraction of the cost: a textured background took 5.5 ms of a ~15 ms view at 320x240)
+    ys = (np.arange(height) / max(height, width))[:, None]
+    xs = (np.arange(width) / max(height, width))[None, :]
     kind = rng.integers(4)
     if kind == 0:  # linear gradient
         angle = rng.uniform(0, 2 * np.pi)
@@ -153,8 +158,12 @@ def procedural_background(rng: np.random.Generator, height: int, width: int, tex
         fy, fx = gy - y0, gx - x0
         t = (grid[y0, x0] * (1 - fy) * (1 - fx) + grid[y0 + 1, x0] * fy * (1 - fx)
              + grid[y0, x0 + 1] * (1 - fy) * fx + grid[y0 + 1, x0 + 1] * fy * fx)
-    image = a[None, None] * (1 - t[..., None]) + b[None, None] * t[..., None]
-    return (image * 255).astype(np.uint8)
+    t = np.broadcast_to(t, (height, width))
+    image = np.empty((height, width, 3), np.uint8)
+    u = 1 - t
+    for c in range(3):  # a * (1 - t) + b * t per channel, on whole planes
+        image[..., c] = (a[c] * u + b[c] * t) * 255
+    return image
 
 
 def _random_color(rng: np.random.Generator) -> tuple[float, float, float]:

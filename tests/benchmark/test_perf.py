@@ -4,12 +4,13 @@ from click.testing import CliRunner
 
 from benchmark.cli import main
 from benchmark.perf import DatagenPerfConfig, datagen_perf
+from datagen.render.job import STAGES
 
 
 def test_datagen_perf_figures_add_up():
     f = datagen_perf(DatagenPerfConfig("laptop", instances=2, poses=1, views=2, width=64, height=48, workers=1))
     assert f["views"] == 4 and f["bytes_per_view"] > 0 and f["occupancy_s_per_pose"] > 0
-    assert set(f["stage_seconds"]) == {"asset", "render", "maps", "occupancy", "write"}
+    assert set(f["stage_seconds"]) == set(STAGES)
     # every rate that leaves work out is at least the rate with it
     assert f["bare_render_views_per_s"] >= f["render_maps_storage_views_per_s"] >= f["no_occupancy_views_per_s"] \
         >= f["steady_views_per_s"]
