@@ -8,6 +8,7 @@ from pathlib import Path
 import click
 
 from datagen.cli_common import split_names, user_errors
+from datagen.config import COMPRESSION_FILTERS
 
 #: Axis names for --up / --front (as in manifests/categories: orientation.up / front).
 AXIS_CHOICES = ("+x", "-x", "+y", "-y", "+z", "-z")
@@ -125,6 +126,8 @@ def _check_backend_installed(ctx, param, value):
 @click.option("--antialias/--no-antialias", default=None,
               help="4x MSAA colour (pyrender; a second draw per view, ~1.7x the render time); depth, masks, "
                    "part ids and NOCS stay centre-sampled [default: off].")
+@click.option("--compression", type=click.Choice(list(COMPRESSION_FILTERS)),
+              help="HDF5 filters of the image arrays (datagen.config.COMPRESSION_FILTERS) [default: shuffle-lzf].")
 @click.option("--source", type=click.Path(exists=True),
               help="Real URDF assets: a .urdf file, an asset folder (e.g. PartNet-Mobility), or a folder of them.")
 @click.option("--mapping", type=click.Path(exists=True, dir_okay=False),
@@ -151,7 +154,8 @@ def _check_backend_installed(ctx, param, value):
 @click.option("--progress/--no-progress", default=True, show_default=True)
 @user_errors
 def render(category, recipe, poses, views, train_instances, test_instances, resolution, seed, renderer, antialias,
-           source, mapping, up, front, on_broken, out, workers, backend, address, shard, overwrite, progress):
+           compression, source, mapping, up, front, on_broken, out, workers, backend, address, shard, overwrite,
+           progress):
     """Render multi-view RGB, depth, masks, NOCS/NAOCS, parts, joints and occupancy into sharded HDF5.
 
     Killed at any point, the same command resumes: complete shards are kept, the
@@ -191,6 +195,7 @@ def render(category, recipe, poses, views, train_instances, test_instances, reso
         fields["categories"] = split_names(",".join(fields["categories"]), category_names(), "recipe categories")
     overrides = {"poses": poses, "views": views, "train_instances": train_instances,
                  "test_instances": test_instances, "seed": seed, "renderer": renderer, "antialias": antialias,
+                 "compression": compression,
                  "source": str(Path(source).resolve()) if source else None,
                  "mapping": str(Path(mapping).resolve()) if mapping else None}
     fields.update({k: v for k, v in overrides.items() if v is not None})

@@ -15,6 +15,21 @@ from pathlib import Path
 
 FORMAT_VERSION = "1.0"
 
+#: ``RenderConfig.compression`` -> h5py filters of the image arrays (one chunk per view); every one
+#: is built into h5py (lzf is h5py's own filter: outside Python, HDF5 tools need its plugin; gzip
+#: and shuffle are standard HDF5). Measured on oven views at 320x240 (write ms / kB per view,
+#: 1613 kB raw): none 0.7 / 1613, lzf 2.5 / 269, shuffle-lzf 2.7 / 187, gzip (level 4) 7.0 / 179,
+#: shuffle-gzip1 4.5 / 151; szip (built in too) 2.7 / 414 was left out. Shuffle regroups the bytes of
+#: the float arrays (depth, NOCS, NAOCS) so that their mostly-equal high bytes compress; it does
+#: nothing to uint8 arrays.
+COMPRESSION_FILTERS = {
+    "shuffle-lzf": {"compression": "lzf", "shuffle": True},
+    "lzf": {"compression": "lzf"},
+    "shuffle-gzip1": {"compression": "gzip", "compression_opts": 1, "shuffle": True},
+    "gzip": {"compression": "gzip"},
+    "none": {},
+}
+
 #: Version of the procedural geometry, part of every config hash so that a cached dataset is never
 #: reused across a change of what the generators build. Bump it whenever a generator, or the
 #: solid-modelling library under them, changes an output mesh.
@@ -70,7 +85,7 @@ class RenderConfig:
     mapping: str | None = None
     derived_category: dict | None = None   # a category table derived from a --source URDF (no --category)
     instances_per_shard: int = 4
-    compression: str = "lzf"
+    compression: str = "shuffle-lzf"   # a key of COMPRESSION_FILTERS
     # 4x MSAA colour (pyrender only): a second, shaded draw per view, about 1.7x the render time;
     # depth, masks, part ids and NOCS/NAOCS stay centre-sampled and identical either way
     antialias: bool = False
@@ -85,8 +100,9 @@ class RenderConfig:
             value = getattr(self, name)
             if value is not None and value < 0:
                 raise ValueError(f"{name} must be >= 0, got {value}")
-        if self.compression not in ("lzf", "gzip", "none"):
-            raise ValueError(f"compression must be lzf, gzip or none, got {self.compression!r}")
+        if self.compression not in COMPRESSION_FILTERS:
+            raise ValueError(f"Unknown compression {self.compression!r}. Valid values are: "
+                             f"{', '.join(COMPRESSION_FILTERS)}")
         if self.antialias and self.renderer != "pyrender":
             raise ValueError(f"antialias is a pyrender option, got renderer {self.renderer!r}")
         if not self.categories:

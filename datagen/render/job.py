@@ -35,7 +35,7 @@ from datagen import __version__
 from datagen.articulated import ArticulatedObject
 from datagen.categories import Category, get_category
 from datagen.collisions import CollisionProbe
-from datagen.config import FORMAT_VERSION, GEOMETRY_VERSION, RenderConfig
+from datagen.config import COMPRESSION_FILTERS, FORMAT_VERSION, GEOMETRY_VERSION, RenderConfig
 from datagen.frames import joint_labels, nocs_frame, part_motions
 from datagen.nocs import nocs_maps
 from datagen.occupancy import occupancy_samples
@@ -286,9 +286,9 @@ def _renderer(config: RenderConfig):
 
 
 def _create(group: h5py.Group, name: str, shape, dtype, config: RenderConfig, chunks=None):
-    compression = None if config.compression == "none" else config.compression
-    return group.create_dataset(name, shape=shape, dtype=dtype, chunks=chunks,
-                                compression=compression if chunks else None)
+    """A dataset; chunked ones (the images) with the filters of ``config.compression``."""
+    filters = COMPRESSION_FILTERS[config.compression] if chunks else {}
+    return group.create_dataset(name, shape=shape, dtype=dtype, chunks=chunks, **filters)
 
 
 def _occupancy_arrays(samples) -> dict[str, np.ndarray]:
@@ -573,7 +573,9 @@ def write_manifest(out: Path, plan: DatasetPlan) -> dict:
     card = (Path(__file__).resolve().parents[1] / "dataset_card.md").read_text().format(
         format_version=FORMAT_VERSION, generator_version=_generator_text(), seed=config.seed, config_hash=config.hash,
         categories=", ".join(config.categories), num_views=total_views, num_shards=len(shards),
-        total_bytes=f"{total_bytes / 1e6:.1f} MB", compression=config.compression, occ_near=config.occupancy.near,
+        total_bytes=f"{total_bytes / 1e6:.1f} MB", compression=config.compression,
+        colour_sampling="4x MSAA (antialias)" if config.antialias else "centre-sampled (no anti-aliasing)",
+        occ_near=config.occupancy.near,
         occ_uniform=config.occupancy.uniform, occ_surface=config.occupancy.surface)
     _atomic_write(out / "DATASET_CARD.md", card)
     _atomic_write(out / "manifest.json", json.dumps(manifest, indent=2) + "\n")

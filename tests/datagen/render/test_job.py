@@ -6,6 +6,7 @@ import h5py
 import numpy as np
 import pytest
 
+from datagen.config import COMPRESSION_FILTERS
 from datagen.frames import NocsFrame
 from datagen.kinematics import joint_motion
 from datagen.render.job import plan_dataset, run
@@ -182,6 +183,36 @@ def test_instance_tasks_assemble_the_same_shards_as_one_process(box_lid_manifest
             for name in a:
                 assert a[f"{name}/views/rgb"].compression == b[f"{name}/views/rgb"].compression
     assert not list((tmp_path / "two").rglob("*.partial-*"))
+
+
+@pytest.fixture(scope="module")
+def uncompressed(tmp_path_factory):
+    """A one-instance dataset without compression: the arrays every filter must give back."""
+    return tmp_path_factory.mktemp("none")
+
+
+@pytest.mark.parametrize("compression", list(COMPRESSION_FILTERS))
+def test_every_compression_round_trips_through_plain_h5py(box_lid_manifests, uncompressed, tmp_path, compression):
+    small = dict(train_instances=1, test_instances=0)
+    if not (uncompressed / "manifest.json").exists():
+        run(tiny_config(compression="none", **small), uncompressed, progress=False)
+    result = run(tiny_config(compression=compression, **small), tmp_path / "d", progress=False)
+    assert f"compressed with {compression}" in (tmp_path / "d" / "DATASET_CARD.md").read_text()
+    filters = COMPRESSION_FILTERS[compression]
+    with h5py.File(tmp_path / "d" / result.manifest["shards"][0]["path"], "r") as f:
+        for key in ("rgb", "depth", "nocs", "part_ids"):
+            dataset = f[f"train_00000/views/{key}"]
+            assert dataset.compression == filters.get("compression") and dataset.shuffle == filters.get("shuffle", False)
+            assert dataset.chunks == (1, 1, *dataset.shape[2:])
+    plain, packed = dataset_arrays(uncompressed), dataset_arrays(tmp_path / "d")
+    assert plain.keys() == packed.keys()
+    for key in plain:
+        np.testing.assert_array_equal(plain[key], packed[key], err_msg=key)
+
+
+def test_unknown_compression_lists_the_valid_ones():
+    with pytest.raises(ValueError, match="Unknown compression 'zstd'. Valid values are: shuffle-lzf, lzf"):
+        tiny_config(compression="zstd")
 
 
 def test_antialias_changes_the_colour_only(box_lid_manifests, tmp_path):
