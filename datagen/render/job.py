@@ -13,6 +13,7 @@ the manifest last.
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import json
 import multiprocessing.connection
@@ -59,6 +60,10 @@ RUN_RECORD = ".datagen/run.json"
 #: backgrounds); the render pass; maps (compositing, dtype conversion, camera-frame labels);
 #: occupancy labels; storage (HDF5 writes and compression, shard assembly).
 STAGES = ("asset", "sample", "render", "maps", "occupancy", "write")
+#: HDF5 chunk cache of the files written (bytes). None: every chunk is written whole, so a cache
+#: only delays the write; with a full disk the delayed write then failed in h5py's File.close
+#: (see :func:`_new_h5`) instead of in the write that caused it.
+WRITE_CHUNK_CACHE = 0
 #: Free space below which a failed write is reported as a full disk.
 DISK_FULL_BYTES = 16 << 20
 
@@ -482,9 +487,9 @@ def write_instance(shard: ShardPlan, ref: InstanceRef, config: RenderConfig, out
     final = out / shard.relpath
     path = final.with_name(f"{final.name}.partial-{ref.name}-{os.getpid()}")
     try:
-        with h5py.File(path, "w", libver="latest") as h5:
+        with _new_h5(path) as h5:
             timings = render_instance(h5, ref, config, volume, on_views)
-    except OSError as error:
+    except (OSError, RuntimeError) as error:  # h5py raises RuntimeError when closing onto a full disk
         path.unlink(missing_ok=True)
         raise OSError(f"writing shard {final} (instance {ref.name}): {_write_failure(final, error)}") from error
     return str(path), timings
@@ -512,7 +517,7 @@ def _write_atomically(final: Path, shard: ShardPlan, config: RenderConfig, fill:
     ``complete``, fsync and rename into place."""
     partial = final.with_name(f"{final.name}.partial-{os.getpid()}")
     try:
-        with h5py.File(partial, "w", libver="latest") as h5:
+        with _new_h5(partial) as h5:
             h5.attrs.update({"format_version": FORMAT_VERSION, "category": shard.category, "split": shard.split,
                              "shard_index": shard.index, "config_hash": config.hash, "complete": False,
                              "instances": [r.name for r in shard.instances]})
@@ -521,16 +526,38 @@ def _write_atomically(final: Path, shard: ShardPlan, config: RenderConfig, fill:
         with open(partial, "rb") as f:
             os.fsync(f.fileno())
         os.replace(partial, final)
-    except OSError as error:
+    except (OSError, RuntimeError) as error:  # h5py raises RuntimeError when closing onto a full disk
         partial.unlink(missing_ok=True)
         raise OSError(f"writing shard {final}: {_write_failure(final, error)}") from error
     finally:
         partial.unlink(missing_ok=True)
 
 
-def _write_failure(final: Path, error: OSError) -> str:
+@contextlib.contextmanager
+def _new_h5(path: Path):
+    """An HDF5 file created at ``path`` for writing, flushed at the end of the block.
+
+    A failed block leaves the file emptied before it is closed: closing flushes what HDF5
+    still holds, and such a flush failing on a full disk inside h5py's ``File.close`` left
+    h5py in a state that crashed the interpreter at exit (h5py 3.16 / HDF5 2.0, measured).
+    """
+    h5 = h5py.File(path, "w", libver="latest", rdcc_nbytes=WRITE_CHUNK_CACHE)
+    try:
+        yield h5
+        h5.flush()
+    except BaseException:
+        os.truncate(path, 0)  # the file is garbage now; freeing its space lets the close succeed
+        try:
+            h5.close()
+        except (OSError, RuntimeError):
+            pass  # a second symptom of the error being raised, which is the one to report
+        raise
+    h5.close()
+
+
+def _write_failure(final: Path, error: OSError | RuntimeError) -> str:
     free = shutil.disk_usage(final.parent).free
-    return f"the disk is full ({free} bytes free)" if free < DISK_FULL_BYTES else (error.strerror or str(error))
+    return f"the disk is full ({free} bytes free)" if free < DISK_FULL_BYTES else (getattr(error, "strerror", None) or str(error))
 
 
 # ------------------------------------------------------------------- manifest
