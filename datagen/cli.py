@@ -282,9 +282,11 @@ _DATA = click.Path(exists=True, file_okay=False, path_type=Path)
 
 @main.command("verify")
 @click.argument("data", type=_DATA)
+@click.option("--workers", type=click.IntRange(min=1), default=lambda: os.cpu_count() or 1,
+              show_default="number of CPUs", help="Processes checking shards in parallel (same findings).")
 @click.option("--progress/--no-progress", default=True, show_default=True)
 @user_errors
-def verify_command(data, progress):
+def verify_command(data, workers, progress):
     """Check every shard of DATA against its manifest and the dataset card.
 
     Sizes and sha256, root attributes, every field's shape and dtype, value ranges
@@ -295,10 +297,11 @@ def verify_command(data, progress):
     \b
     Examples:
       datagen verify data/
+      datagen verify data/ --workers 1
     """
     from datagen.verify import verify_dataset
 
-    report = verify_dataset(data, progress=progress)
+    report = verify_dataset(data, progress=progress, workers=workers)
     for problem in report.problems:
         click.echo(str(problem))
     click.echo(report.summary())

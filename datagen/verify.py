@@ -14,9 +14,13 @@ check failing in many views is reported once with a count and its first place.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
+import itertools
 from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
+from multiprocessing import get_context
 from pathlib import Path
 
 import h5py
@@ -114,28 +118,50 @@ def sha256_of(path: Path) -> str:
     return digest.hexdigest()
 
 
-def verify_dataset(root: str | Path, progress: bool = False, on_problem: Callable[[Problem], None] | None = None
-                   ) -> VerifyReport:
+def verify_dataset(root: str | Path, progress: bool = False, on_problem: Callable[[Problem], None] | None = None,
+                   workers: int = 1) -> VerifyReport:
     """Check every shard of the dataset at ``root``; returns the report (never raises on bad shards).
 
     A missing or corrupt manifest raises :class:`datagen.reader.DatasetError` (nothing to check against).
-    ``on_problem`` is called with each problem as it is found.
+    ``on_problem`` is called with each problem as it is found. ``workers`` > 1 checks shards in
+    that many processes; the report (problems in shard order) is the same as with one.
     """
     from tqdm import tqdm
 
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
     dataset = open_dataset(root)
     report = VerifyReport(Path(root))
-    for shard in tqdm(dataset.shards, desc="verify", unit="shard", disable=not progress):
-        found = _ShardCheck(dataset, shard).run()
-        report.problems.extend(found)
-        if on_problem is not None:
-            for problem in found:
-                on_problem(problem)
-        report.shards += 1
-        report.instances += len(shard.instances)
-        report.views += shard.views
-        report.bytes += shard.bytes
+    shards = dataset.shards
+    with contextlib.ExitStack() as stack:
+        if workers > 1 and len(shards) > 1:
+            pool = stack.enter_context(ProcessPoolExecutor(min(workers, len(shards)), mp_context=get_context("spawn")))
+            # one task per shard; results come back in shard order
+            found_per_shard = pool.map(_check_shard, itertools.repeat(str(root)), range(len(shards)))
+        else:
+            found_per_shard = (_ShardCheck(dataset, shard).run() for shard in shards)
+        for shard, found in tqdm(zip(shards, found_per_shard, strict=True), total=len(shards), desc="verify",
+                                 unit="shard", disable=not progress):
+            report.problems.extend(found)
+            if on_problem is not None:
+                for problem in found:
+                    on_problem(problem)
+            report.shards += 1
+            report.instances += len(shard.instances)
+            report.views += shard.views
+            report.bytes += shard.bytes
     return report
+
+
+_DATASETS: dict[str, Dataset] = {}
+
+
+def _check_shard(root: str, index: int) -> list[Problem]:
+    """Worker side of :func:`verify_dataset`: the problems of shard ``index`` (manifest read once per process)."""
+    if root not in _DATASETS:
+        _DATASETS[root] = open_dataset(root)
+    dataset = _DATASETS[root]
+    return _ShardCheck(dataset, dataset.shards[index]).run()
 
 
 # ---------------------------------------------------------------------------- checks

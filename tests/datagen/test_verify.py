@@ -197,3 +197,27 @@ def test_cli_exit_2_on_a_missing_folder(tmp_path):
     result = CliRunner().invoke(main, ["verify", str(tmp_path / "nope")])
     assert result.exit_code == 2
     assert "does not exist" in result.output
+
+
+# ------------------------------------------------------------------ parallel
+def test_workers_find_the_same_problems_in_the_same_order(tmp_path):
+    root = write_fake_dataset(tmp_path / "many", categories=("laptop",), train=4, test=1, poses=2, views=2,
+                              instances_per_shard=1)
+    _edit(root, _set("views/mask", (0, 1, 3, 3), 7), relpath="laptop/train/shard-00001.h5", instance="train_00001")
+    _edit(root, _set("views/nocs", (1, 0, 10, 10), 0.9), relpath="laptop/train/shard-00003.h5",
+          instance="train_00003")
+    flip_byte(root / "laptop/test/shard-00000.h5")
+    one = verify_dataset(root, workers=1)
+    seen = []
+    two = verify_dataset(root, workers=2, on_problem=seen.append)
+    assert len({p.shard for p in one.problems}) == 3
+    assert _lines(two) == _lines(one) and [str(p) for p in seen] == _lines(one)
+    assert (two.shards, two.instances, two.views, two.bytes, two.summary()) == \
+        (one.shards, one.instances, one.views, one.bytes, one.summary())
+    outputs = [CliRunner().invoke(main, ["verify", str(root), "--no-progress", "--workers", n]) for n in ("1", "2")]
+    assert [r.exit_code for r in outputs] == [1, 1] and outputs[0].output == outputs[1].output
+
+
+def test_cli_workers_must_be_positive(data):
+    result = CliRunner().invoke(main, ["verify", str(data), "--workers", "0"])
+    assert result.exit_code == 2 and "--workers" in result.output
