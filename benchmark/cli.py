@@ -35,13 +35,17 @@ def perf():
 @click.option("--poses", type=click.IntRange(min=1), default=5, show_default=True)
 @click.option("--views", type=click.IntRange(min=1), default=8, show_default=True)
 @click.option("--workers", type=click.IntRange(min=1), default=2, show_default=True)
+@click.option("--main-job-instances", type=click.IntRange(min=0), default=4, show_default=True,
+              help="Instances of the timed scaled-down main job (20 poses x 8 views each); 0 skips it.")
 @click.option("--json", "as_json", is_flag=True, help="Print the figures as JSON.")
-def perf_datagen(category, instances, poses, views, workers, as_json):
-    """Whole-pipeline vs bare-render views/s of datagen render at 320x240, in one run.
+def perf_datagen(category, instances, poses, views, workers, main_job_instances, as_json):
+    """Whole-pipeline vs bare-render views/s of datagen render at 320x240, in one run, then
+    the whole-process views/s of a scaled-down main job.
 
     \b
     Examples:
       benchmark perf datagen
+      benchmark perf datagen --main-job-instances 0     # the small dataset only
     """
     import json
     import os
@@ -49,26 +53,40 @@ def perf_datagen(category, instances, poses, views, workers, as_json):
     from benchmark.perf import DatagenPerfConfig, datagen_perf
 
     figures = datagen_perf(DatagenPerfConfig(category, instances, poses, views, workers=workers))
+    if main_job_instances:
+        from benchmark.perf import MainJobPerfConfig, main_job_perf
+
+        figures["main_job"] = main_job_perf(MainJobPerfConfig(category, main_job_instances, workers=workers))
     if as_json:
         click.echo(json.dumps(figures, indent=2))
         return
     click.echo(f"datagen perf: {category}, {figures['views']} views at 320x240, {workers} workers, "
                f"{os.cpu_count()} CPUs")
     click.echo(f"  whole pipeline        {figures['pipeline_views_per_s']:8.1f} views/s  ({figures['wall_s']:.1f} s wall)")
-    click.echo(f"  steady state          {figures['steady_views_per_s']:8.1f} views/s  (without start-up and planning)")
+    click.echo(f"  steady state          {figures['steady_views_per_s']:8.1f} views/s  (without start-up and planning; "
+               f"{figures['steady_over_bare']:.2f} of bare)")
     click.echo(f"  bare render passes    {figures['bare_render_views_per_s']:8.1f} views/s  (same run, same workers)")
     click.echo(f"  pipeline / bare       {figures['pipeline_over_bare']:8.2f}")
     click.echo(f"  without occupancy     {figures['no_occupancy_views_per_s']:8.1f} views/s  "
                f"({figures['no_occupancy_over_bare']:.2f} of bare)")
     click.echo(f"  render+maps+storage   {figures['render_maps_storage_views_per_s']:8.1f} views/s  "
                f"({figures['render_maps_storage_over_bare']:.2f} of bare; no asset loading, no occupancy)")
-    click.echo(f"  asset loading         {figures['asset_s_per_instance']:8.3f} s/instance (first includes the renderer)")
+    click.echo(f"  asset loading         {figures['asset_s_per_instance']:8.3f} s/instance, renderer start "
+               f"{figures['startup_s_per_worker']:.2f} s/worker (left out of the steady state)")
     click.echo(f"  occupancy             {figures['occupancy_s_per_pose']:8.3f} s/pose")
     click.echo(f"  storage               {figures['bytes_per_view'] / 1e3:8.1f} kB/view")
     click.echo(f"  peak memory           {figures['peak_rss_mb_main']:8.0f} MB main, "
                f"{figures['peak_rss_mb_worker']:.0f} MB largest worker")
     stages = ", ".join(f"{k} {v:.1f}s" for k, v in figures["stage_seconds"].items())
     click.echo(f"  worker time by stage: {stages}")
+    per_view = ", ".join(f"{k} {v:.1f}" for k, v in figures["stage_ms_per_view"].items())
+    click.echo(f"  worker ms per view:   {per_view}")
+    if "main_job" in figures:
+        job = figures["main_job"]
+        click.echo(f"  main job, whole process {job['views_per_s']:6.1f} views/s  ({job['views']} views, "
+                   f"{job['instances']} instances x 20 poses x 8 views, {job['wall_s']:.1f} s wall, start-up included)")
+    click.echo(f"  machine load          {figures['load_average'][0]:8.2f} before, "
+               f"{figures['load_average'][1]:.2f} after (1-minute average, {os.cpu_count()} CPUs)")
 
 
 

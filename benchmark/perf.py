@@ -1,13 +1,19 @@
 """Performance benchmarks that print numbers (never timed tests).
 
 ``benchmark perf datagen`` renders a fixed small dataset and reports where the
-time goes: whole-pipeline views/s, the bare render passes' views/s in the same
-run, their ratio, occupancy seconds per pose, bytes per view and peak memory.
+time goes: whole-pipeline views/s, the bare render pass's views/s in the same
+run, their ratio, worker milliseconds per view by stage, occupancy seconds per
+pose, bytes per view and peak memory; then (:func:`main_job_perf`) times a
+scaled-down main job (``datagen render --category oven --poses 20 --views 8``
+with fewer instances) as a whole process, start-up included.
 """
 
 from __future__ import annotations
 
+import os
 import resource
+import subprocess
+import sys
 import tempfile
 import time
 from dataclasses import dataclass
@@ -35,37 +41,80 @@ def datagen_perf(config: DatagenPerfConfig, out: Path | None = None) -> dict:
     render_config = RenderConfig(
         categories=(config.category,), poses=config.poses, views=config.views, train_instances=config.instances,
         test_instances=0, width=config.width, height=config.height, instances_per_shard=1)
+    load_start = os.getloadavg()[0]
     with tempfile.TemporaryDirectory(prefix="datagen-perf-") as tmp:
         target = Path(out) if out else Path(tmp) / "data"
         start = time.perf_counter()
         result = run(render_config, target, workers=config.workers, overwrite=True, progress=False)
         wall = time.perf_counter() - start
     t = result.timings
+    load_end = os.getloadavg()[0]
     views = config.instances * config.poses * config.views
     poses = config.instances * config.poses
-    busy = sum(t.values())  # seconds of worker time over all stages
+    # seconds of worker time over all stages but each worker's one-time renderer start
+    busy = sum(v for k, v in t.items() if k != "startup")
     workers = min(config.workers, config.instances)
     figures = {
         "views": views,
         "wall_s": wall,
         "pipeline_views_per_s": views / wall,
-        # the same without process start-up and planning (worker time only)
+        # the same without process and renderer start-up and planning (worker time only)
         "steady_views_per_s": views / (busy / workers),
-        # what the same workers would reach doing only the colour + SEG passes
+        # what the same workers would reach doing only the render pass
         "bare_render_views_per_s": views / (t["render"] / workers),
+        # the goal's ratio: every output and occupancy on worker time, against the render pass alone
+        "steady_over_bare": t["render"] / busy,
         "pipeline_over_bare": (views / wall) / (views / (t["render"] / workers)),
         # everything but occupancy, on worker time: render + maps + storage + asset loading
         "no_occupancy_views_per_s": views / ((busy - t["occupancy"]) / workers),
         "no_occupancy_over_bare": t["render"] / (busy - t["occupancy"]),
-        # the issue's ratio: render + maps + storage against the render passes alone (asset
-        # loading, which includes each worker's one-time renderer start, and occupancy left out)
+        # the issue's ratio: render + maps + storage against the render pass alone (sampling,
+        # asset loading and occupancy left out)
         "render_maps_storage_views_per_s": views / ((t["render"] + t["maps"] + t["write"]) / workers),
         "render_maps_storage_over_bare": t["render"] / (t["render"] + t["maps"] + t["write"]),
         "asset_s_per_instance": t["asset"] / config.instances,
+        "startup_s_per_worker": t.get("startup", 0.0) / workers,
         "occupancy_s_per_pose": t["occupancy"] / poses,
         "bytes_per_view": result.manifest["totals"]["bytes"] / views,
         "stage_seconds": t,
+        # worker milliseconds per view by stage (occupancy and asset are per pose / instance, spread)
+        "stage_ms_per_view": {k: 1e3 * v / views for k, v in t.items()},
+        # 1-minute load average of this machine before and after (other jobs share its cores)
+        "load_average": [load_start, load_end],
         "peak_rss_mb_main": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
         "peak_rss_mb_worker": resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024,
     }
     return figures
+
+
+@dataclass(frozen=True)
+class MainJobPerfConfig:
+    """The main job, ``datagen render --category oven --poses 20 --views 8``, scaled down to
+    ``instances`` (the last one in the test split, as the main job has both); resolution;
+    worker processes."""
+
+    category: str = "oven"
+    instances: int = 4
+    poses: int = 20
+    views: int = 8
+    width: int = 320
+    height: int = 240
+    workers: int = 2
+
+
+def main_job_perf(config: MainJobPerfConfig) -> dict:
+    """Time the scaled-down main job as its own ``datagen render`` process, start-up, planning
+    and manifest included (the issue's whole-process figure); returns the figures."""
+    train, test = max(config.instances - 1, 1), 1 if config.instances > 1 else 0
+    views = (train + test) * config.poses * config.views
+    with tempfile.TemporaryDirectory(prefix="datagen-perf-main-") as tmp:
+        command = [sys.executable, "-m", "datagen.cli", "render", "--category", config.category,
+                   "--poses", str(config.poses), "--views", str(config.views), "--instances", str(train),
+                   "--test-instances", str(test), "--resolution", f"{config.width}x{config.height}",
+                   "--workers", str(config.workers), "--out", str(Path(tmp) / "data"), "--no-progress"]
+        start = time.perf_counter()
+        done = subprocess.run(command, capture_output=True, text=True)
+        wall = time.perf_counter() - start
+    if done.returncode != 0:
+        raise RuntimeError(f"the main job failed (exit {done.returncode}): {done.stderr.strip()[-2000:]}")
+    return {"views": views, "instances": train + test, "wall_s": wall, "views_per_s": views / wall}

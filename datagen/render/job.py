@@ -55,11 +55,11 @@ VOLUME_INSTANCES, VOLUME_STEPS = 16, 5
 #: beyond it (robot arms) from a conservative bound on each part's reach (:func:`_reach_balls`).
 VOLUME_GRID_JOINTS = 3
 RUN_RECORD = ".datagen/run.json"
-#: Where a worker's time goes, as :func:`render_instance` reports it (seconds): loading the
-#: asset (and, once per process, the renderer); sampling poses and views (cameras, lights,
-#: backgrounds); the render pass; maps (compositing, dtype conversion, camera-frame labels);
-#: occupancy labels; storage (HDF5 writes and compression, shard assembly).
-STAGES = ("asset", "sample", "render", "maps", "occupancy", "write")
+#: Where a worker's time goes, as :func:`render_instance` reports it (seconds): the renderer's
+#: start (once per process: GL context, programs); loading the asset; sampling poses and views
+#: (cameras, lights, backgrounds); the render pass; maps (compositing, dtype conversion,
+#: camera-frame labels); occupancy labels; storage (HDF5 writes and compression, assembly).
+STAGES = ("startup", "asset", "sample", "render", "maps", "occupancy", "write")
 #: HDF5 chunk cache of the files written (bytes). None: every chunk is written whole, so a cache
 #: only delays the write; with a full disk the delayed write then failed in h5py's File.close
 #: (see :func:`_new_h5`) instead of in the write that caused it.
@@ -280,11 +280,15 @@ def _reach_balls(obj: ArticulatedObject, low: np.ndarray, high: np.ndarray) -> l
 _RENDERERS: dict = {}
 
 
+def _renderer_key(config: RenderConfig) -> tuple:
+    return config.renderer, config.width, config.height, config.antialias
+
+
 def _renderer(config: RenderConfig):
     """One renderer per process and settings (EGL contexts cannot be shared across processes)."""
     from datagen.render import make_renderer
 
-    key = (config.renderer, config.width, config.height, config.antialias)
+    key = _renderer_key(config)
     if key not in _RENDERERS:
         _RENDERERS[key] = make_renderer(*key)
     return _RENDERERS[key]
@@ -311,11 +315,14 @@ def render_instance(h5: h5py.File, ref: InstanceRef, config: RenderConfig, volum
     obj, scale = instance_object(ref, config)
     _, _, canonical = joint_ranges(category, obj)
     frame = nocs_frame(obj, canonical, category.up, category.front)
+    t1 = time.perf_counter()
+    first = _renderer_key(config) not in _RENDERERS
     renderer = _renderer(config)
-    renderer.load([p.mesh for p in obj.parts])
+    renderer.load([p.mesh for p in obj.parts])  # the first load also compiles the programs
     T, V, H, W, J, P = config.poses, config.views, config.height, config.width, len(obj.joints), len(obj.parts)
     seed_keys = (config.seed, ref.category, ref.split, ref.index)
-    timings["asset"] += time.perf_counter() - t0
+    timings["asset"] += (t1 - t0) if first else time.perf_counter() - t0
+    timings["startup"] += (time.perf_counter() - t1) if first else 0.0
 
     g = h5.create_group(ref.name)
     g.attrs.update({
