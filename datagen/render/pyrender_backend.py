@@ -5,9 +5,10 @@ shaded colour and, from the same rasterisation, camera z-depth, posed NOCS, NAOC
 and the part id. The programs are pyrender's ``mesh.vert`` / ``mesh.frag``, read
 from the installed pyrender at run time and wrapped: their ``main`` is renamed and
 a new ``main`` calls it, then writes the extra outputs (:data:`_VERTEX_WRAPPER`,
-:data:`_FRAGMENT_WRAPPER`). Coordinates are interpolated in float32 from the
-part's vertices through float64-composed matrices at the pixel centre: exact to
-float32 (no 24-bit depth buffer and no back-projection in between).
+:data:`_FRAGMENT_WRAPPER`). The z-depth is interpolated in float32 at the pixel
+centre (no 24-bit depth buffer in between); NOCS and NAOCS are that depth
+back-projected through the pixel centre and float64-composed matrices, per
+fragment, so they agree with the stored depth as ``datagen verify`` checks.
 
 ``samples``:
 
@@ -57,28 +58,28 @@ _ALL_TARGETS = (GL.GL_COLOR_ATTACHMENT0, GL.GL_COLOR_ATTACHMENT1, GL.GL_COLOR_AT
 # Appended to pyrender's mesh.vert after its ``main`` is renamed ``pyrender_main``.
 # ``position``, ``inst_m``, ``M`` and ``V`` are pyrender's own attribute and uniforms.
 _VERTEX_WRAPPER = """
-uniform mat4 nocs_from_object;   // posed NOCS <- this part's mesh frame
-uniform mat4 naocs_from_object;  // canonical-articulation NOCS <- the same
-out vec3 target_nocs;
-out vec3 target_naocs;
 out float target_depth;
 
 void main()
 {
     pyrender_main();
-    vec4 p = inst_m * vec4(position, 1.0);
-    target_nocs = (nocs_from_object * p).xyz;
-    target_naocs = (naocs_from_object * p).xyz;
-    target_depth = -(V * M * p).z;  // the OpenGL camera looks down -z; depth is +z in OpenCV
+    // the OpenGL camera looks down -z; depth is +z in OpenCV
+    target_depth = -(V * M * inst_m * vec4(position, 1.0)).z;
 }
 """
 
 # Appended to pyrender's mesh.frag after its ``main`` is renamed ``pyrender_main``; SHADE is
 # "pyrender_main();" for the shaded programs and empty for the geometry-only ones (MSAA mode).
+# NOCS and NAOCS are the interpolated depth back-projected through the pixel centre, as
+# datagen.nocs.nocs_maps does on the CPU (and datagen verify checks): interpolating them
+# separately disagreed with the depth where the rasteriser's 1/256-pixel vertex snapping
+# meets a surface seen edge-on (one pixel in the 4640-view main job, 9e-3 NOCS units off).
 _FRAGMENT_WRAPPER = """
-uniform float target_part;  // part id, 1..P
-in vec3 target_nocs;
-in vec3 target_naocs;
+uniform float target_part;           // part id, 1..P
+uniform vec4 target_intrinsics;      // fx, fy, cx, cy: OpenCV pixels, row 0 at the top
+uniform float target_rows;           // image height in pixels
+uniform mat4 nocs_from_camera;       // posed NOCS <- OpenCV camera frame
+uniform mat4 naocs_from_camera;      // this part's canonical-articulation NOCS <- the same
 in float target_depth;
 layout(location = 1) out vec4 target_nocs_depth;
 layout(location = 2) out vec4 target_naocs_part;
@@ -86,8 +87,10 @@ layout(location = 2) out vec4 target_naocs_part;
 void main()
 {
     SHADE
-    target_nocs_depth = vec4(target_nocs, target_depth);
-    target_naocs_part = vec4(target_naocs, target_part);
+    vec2 centre = vec2(gl_FragCoord.x, target_rows - gl_FragCoord.y);  // (col + 0.5, row + 0.5)
+    vec4 p = vec4((centre - target_intrinsics.zw) / target_intrinsics.xy * target_depth, target_depth, 1.0);
+    target_nocs_depth = vec4((nocs_from_camera * p).xyz, target_depth);
+    target_naocs_part = vec4((naocs_from_camera * p).xyz, target_part);
 }
 """
 
@@ -235,13 +238,13 @@ class _TargetRenderer(pyrender.Renderer):
     # ----------------------------------------------------------------- drawing
     def draw_targets(self, view: np.ndarray, projection: np.ndarray, camera_position: np.ndarray,
                      lights: list[tuple[np.ndarray, np.ndarray, float]], ambient, background,
-                     parts: list[dict]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                     parts: list[dict], targets: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Draw the loaded parts into the render targets and read them back.
 
         view (4, 4) world -> OpenGL camera; projection (4, 4); lights: (unit direction the
         light shines along, RGB colour, intensity) each; background: RGBA clear colour;
-        parts: per loaded part its uniforms (``M``, ``nocs_from_object``,
-        ``naocs_from_object``, ``target_part`` and the material's).
+        parts: per loaded part its uniforms (``M``, ``naocs_from_camera``, ``target_part`` and
+        the material's); targets: the other uniforms of the geometry targets.
         Returns new arrays, row 0 at the bottom (GL order): rgb (H, W, 3) uint8,
         (H, W, 4) float32 NOCS + z-depth, and (H, W, 4) float32 NAOCS + part id.
         """
@@ -250,7 +253,7 @@ class _TargetRenderer(pyrender.Renderer):
         if self._fbo is None:
             self._make_targets()
         shared = {"V": view, "P": projection, "cam_pos": camera_position, "ambient_light": ambient,
-                  "n_directional_lights": len(lights), "n_point_lights": 0, "n_spot_lights": 0}
+                  "n_directional_lights": len(lights), "n_point_lights": 0, "n_spot_lights": 0, **targets}
         for i, (direction, color, intensity) in enumerate(lights):
             shared[f"directional_lights[{i}].direction"] = direction
             shared[f"directional_lights[{i}].color"] = color
@@ -381,19 +384,21 @@ class PyrenderRenderer:
         lights = [(np.asarray(light.direction, np.float64) / np.linalg.norm(light.direction),
                    np.asarray(light.color, np.float64), light.intensity) for light in appearance.lights]
         nocs_from_world = np.eye(4) if nocs_from_world is None else np.asarray(nocs_from_world, np.float64)
+        nocs_from_camera = nocs_from_world @ camera.camera_to_world
         parts = []
         for i, (pose, color, metal, rough) in enumerate(zip(
                 part_poses, appearance.part_colors, appearance.metallic, appearance.roughness, strict=True)):
-            nocs_from_object = nocs_from_world @ pose
-            naocs = nocs_from_object if naocs_from_nocs is None else naocs_from_nocs[i + 1] @ nocs_from_object
-            parts.append({"M": pose, "nocs_from_object": nocs_from_object, "naocs_from_object": naocs,
+            naocs = nocs_from_camera if naocs_from_nocs is None else naocs_from_nocs[i + 1] @ nocs_from_camera
+            parts.append({"M": pose, "naocs_from_camera": naocs,
                           "target_part": float(i + 1), "material.base_color_factor": (*color, 1.0),
                           "material.metallic_factor": float(metal), "material.roughness_factor": float(rough),
                           "material.emissive_factor": _ZEROS[:3]})
         self._renderer._platform.make_current()
+        shared = {"nocs_from_camera": nocs_from_camera, "target_intrinsics": (k[0, 0], k[1, 1], k[0, 2], k[1, 2]),
+                  "target_rows": float(self.height)}
         rgb, nocs_depth, naocs_part = self._renderer._renderer.draw_targets(
             view, projection, camera.camera_to_world[:3, 3], lights, appearance.ambient,
-            (*appearance.background, 1.0), parts)
+            (*appearance.background, 1.0), parts, shared)
         # GL rows run bottom-up
         out = RenderedView(rgb=np.ascontiguousarray(rgb[::-1]), depth=np.ascontiguousarray(nocs_depth[::-1, :, 3]),
                            part_ids=naocs_part[::-1, :, 3].astype(np.uint8))

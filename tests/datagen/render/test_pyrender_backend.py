@@ -15,6 +15,8 @@ from datagen.render.pyrender_backend import Z_FAR, Z_NEAR, PyrenderRenderer
 W, H = 96, 72
 #: The stock SEG pass reads a 24-bit depth buffer: about 1e-4 m at 1.5 m with these planes.
 ORACLE_DEPTH_TOLERANCE = 3e-4
+#: NOCS/NAOCS against the view's own depth back-projected in float64: float32 rounding only.
+SELF_TOLERANCE = 1e-5
 
 
 def _parts():
@@ -106,9 +108,11 @@ def test_ids_depth_and_nocs_match_the_stock_seg_pass(parts, stock, rendered):
         truth_nocs, truth_naocs = nocs_maps(depth, ids, camera, nocs_from_world, naocs_from_nocs)
         assert np.abs(view.nocs - truth_nocs)[fg].max() < 1e-3
         assert np.abs(view.naocs - truth_naocs)[fg].max() < 1e-3
-        # and against its own depth everywhere (what datagen verify checks)
+        # and its own depth back-projected, to float32, everywhere (what datagen verify checks; NOCS
+        # interpolated apart from the depth was 2e-4 off here, and 9e-3 at an edge-on pixel elsewhere)
         own_nocs, own_naocs = nocs_maps(view.depth, view.part_ids, camera, nocs_from_world, naocs_from_nocs)
-        assert np.abs(view.nocs - own_nocs).max() < 1e-3 and np.abs(view.naocs - own_naocs).max() < 1e-3
+        assert np.abs(view.nocs - own_nocs).max() < SELF_TOLERANCE
+        assert np.abs(view.naocs - own_naocs).max() < SELF_TOLERANCE
         base = view.part_ids == 1
         assert np.array_equal(view.nocs[base], view.naocs[base])
         seen_lid += (view.part_ids == 2).sum()
