@@ -9,6 +9,7 @@ from pathlib import Path
 import click
 
 from datagen.cli_common import split_names, user_errors
+from datagen.config import COMPRESSION_FILTERS
 
 #: Axis names for --up / --front (as in manifests/categories: orientation.up / front).
 AXIS_CHOICES = ("+x", "-x", "+y", "-y", "+z", "-z")
@@ -123,6 +124,11 @@ def _check_backend_installed(ctx, param, value):
 @click.option("--resolution", callback=_parse_resolution, metavar="WxH", help="Image size [default: 320x240].")
 @click.option("--seed", type=click.IntRange(min=0), help="Global seed [default: 0].")
 @click.option("--renderer", type=click.Choice(["pyrender", "sapien"]), help="Renderer backend [default: pyrender].")
+@click.option("--antialias/--no-antialias", default=None,
+              help="4x MSAA colour (pyrender; a second draw per view, ~1.7x the render time); depth, masks, "
+                   "part ids and NOCS stay centre-sampled [default: off].")
+@click.option("--compression", type=click.Choice(list(COMPRESSION_FILTERS)),
+              help="HDF5 filters of the image arrays (datagen.config.COMPRESSION_FILTERS) [default: shuffle-lzf].")
 @click.option("--source", type=click.Path(exists=True),
               help="Real URDF assets: a .urdf file, an asset folder (e.g. PartNet-Mobility), or a folder of them.")
 @click.option("--mapping", type=click.Path(exists=True, dir_okay=False),
@@ -151,8 +157,9 @@ def _check_backend_installed(ctx, param, value):
 @click.option("--overwrite", is_flag=True, help="Replace a dataset with another config in --out.")
 @click.option("--progress/--no-progress", default=True, show_default=True)
 @user_errors
-def render(category, recipe, poses, views, train_instances, test_instances, resolution, seed, renderer, source,
-           mapping, up, front, on_broken, limits, out, workers, backend, address, shard, overwrite, progress):
+def render(category, recipe, poses, views, train_instances, test_instances, resolution, seed, renderer, antialias,
+           compression, source, mapping, up, front, on_broken, limits, out, workers, backend, address, shard,
+           overwrite, progress):
     """Render multi-view RGB, depth, masks, NOCS/NAOCS, parts, joints and occupancy into sharded HDF5.
 
     Killed at any point, the same command resumes: complete shards are kept, the
@@ -170,8 +177,9 @@ def render(category, recipe, poses, views, train_instances, test_instances, reso
       datagen render --recipe paper --backend ray --address auto   # on a Ray cluster
     """
     with _load_limits(limits):
-        _render(category, recipe, poses, views, train_instances, test_instances, resolution, seed, renderer, source,
-                mapping, up, front, on_broken, out, workers, backend, address, shard, overwrite, progress)
+        _render(category, recipe, poses, views, train_instances, test_instances, resolution, seed, renderer,
+                antialias, compression, source, mapping, up, front, on_broken, out, workers, backend, address, shard,
+                overwrite, progress)
 
 
 @contextlib.contextmanager
@@ -202,8 +210,9 @@ def _restore(name: str, value: str | None) -> None:
         os.environ[name] = value
 
 
-def _render(category, recipe, poses, views, train_instances, test_instances, resolution, seed, renderer, source,
-            mapping, up, front, on_broken, out, workers, backend, address, shard, overwrite, progress):
+def _render(category, recipe, poses, views, train_instances, test_instances, resolution, seed, renderer, antialias,
+            compression, source, mapping, up, front, on_broken, out, workers, backend, address, shard, overwrite,
+            progress):
     from datagen.categories import category_names
     from datagen.config import RenderConfig, load_recipe
     from datagen.render.job import run
@@ -226,7 +235,8 @@ def _render(category, recipe, poses, views, train_instances, test_instances, res
     else:
         fields["categories"] = split_names(",".join(fields["categories"]), category_names(), "recipe categories")
     overrides = {"poses": poses, "views": views, "train_instances": train_instances,
-                 "test_instances": test_instances, "seed": seed, "renderer": renderer,
+                 "test_instances": test_instances, "seed": seed, "renderer": renderer, "antialias": antialias,
+                 "compression": compression,
                  "source": str(Path(source).resolve()) if source else None,
                  "mapping": str(Path(mapping).resolve()) if mapping else None}
     fields.update({k: v for k, v in overrides.items() if v is not None})
@@ -313,9 +323,11 @@ _DATA = click.Path(exists=True, file_okay=False, path_type=Path)
 
 @main.command("verify")
 @click.argument("data", type=_DATA)
+@click.option("--workers", type=click.IntRange(min=1), default=lambda: os.cpu_count() or 1,
+              show_default="number of CPUs", help="Processes checking shards in parallel (same findings).")
 @click.option("--progress/--no-progress", default=True, show_default=True)
 @user_errors
-def verify_command(data, progress):
+def verify_command(data, workers, progress):
     """Check every shard of DATA against its manifest and the dataset card.
 
     Sizes and sha256, root attributes, every field's shape and dtype, value ranges
@@ -326,10 +338,11 @@ def verify_command(data, progress):
     \b
     Examples:
       datagen verify data/
+      datagen verify data/ --workers 1
     """
     from datagen.verify import verify_dataset
 
-    report = verify_dataset(data, progress=progress)
+    report = verify_dataset(data, progress=progress, workers=workers)
     for problem in report.problems:
         click.echo(str(problem))
     click.echo(report.summary())

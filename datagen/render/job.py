@@ -1,10 +1,14 @@
 """``datagen render``: plan a dataset, render its shards (in parallel, resumably), write the manifest.
 
-Work unit = one shard = whole instances of one (category, split), so multi-view
-sets across articulations stay inside one file. Every pose and view derives its
-seed from (seed, category, split, instance, pose, view): outputs do not depend
-on ``--workers`` or ``--shard``. A shard is written to a temporary name and
-renamed when complete; a rerun skips complete shards; the manifest comes last.
+A shard holds whole instances of one (category, split), so multi-view sets
+across articulations stay inside one file. The local process pool renders one
+instance per task (into a partial file of its own) and assembles each shard
+from them when its last instance is done; one process, and each Ray task,
+renders a whole shard. Every pose and view derives its seed from (seed,
+category, split, instance, pose, view): outputs do not depend on ``--workers``,
+``--backend`` or ``--shard``. A shard is written to a temporary name and renamed
+when complete; a rerun removes partial files, skips complete shards and writes
+the manifest last.
 """
 
 from __future__ import annotations
@@ -12,10 +16,12 @@ from __future__ import annotations
 import contextlib
 import itertools
 import json
+import multiprocessing.connection
 import os
 import shutil
 import sys
 import tempfile
+import threading
 import time
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, wait
@@ -30,7 +36,7 @@ from datagen import __version__
 from datagen.articulated import ArticulatedObject
 from datagen.categories import Category, get_category
 from datagen.collisions import CollisionProbe
-from datagen.config import FORMAT_VERSION, GEOMETRY_VERSION, RenderConfig
+from datagen.config import COMPRESSION_FILTERS, FORMAT_VERSION, GEOMETRY_VERSION, RenderConfig
 from datagen.frames import joint_labels, nocs_frame, part_motions
 from datagen.nocs import nocs_maps
 from datagen.occupancy import OccupancyShape
@@ -49,11 +55,19 @@ VOLUME_INSTANCES, VOLUME_STEPS = 16, 5
 #: beyond it (robot arms) from a conservative bound on each part's reach (:func:`_reach_balls`).
 VOLUME_GRID_JOINTS = 3
 RUN_RECORD = ".datagen/run.json"
+#: Where a worker's time goes, as :func:`render_instance` reports it (seconds): the renderer's
+#: start (once per process: GL context, programs); loading the asset; sampling poses and views
+#: (cameras, lights, backgrounds); the render pass; maps (compositing, dtype conversion,
+#: camera-frame labels); occupancy labels; storage (HDF5 writes and compression, assembly).
+STAGES = ("startup", "asset", "sample", "render", "maps", "occupancy", "write")
+#: HDF5 chunk cache of the files written (bytes). None: every chunk is written whole, so a cache
+#: only delays the write; with a full disk the delayed write then failed in h5py's File.close
+#: (see :func:`_new_h5`) instead of in the write that caused it.
+WRITE_CHUNK_CACHE = 0
 #: Free space below which a failed write is reported as a full disk.
 DISK_FULL_BYTES = 16 << 20
-#: A shard is not started unless the disk has this many times its estimated size free: HDF5
-#: cannot recover from running out of space mid-write (its own exit handler then crashes the
-#: process), so the check comes first.
+#: A shard is not started unless the disk has this many times its estimated size free (running
+#: out mid-write is handled too, see ``_new_h5``, but costs the work done so far).
 DISK_HEADROOM = 1.25
 #: Bytes per image pixel of the stored views before compression (rgb 3, depth 4, mask 1, part
 #: ids 1, NOCS 6, NAOCS 6) and the fraction lzf keeps, with a margin (measured with lzf: 0.19 to
@@ -64,14 +78,12 @@ RAW_BYTES_PER_PIXEL, COMPRESSED_FRACTION = 21, 0.3
 class DiskFullError(OSError):
     """The output disk cannot hold the next shard (one line: free and needed bytes)."""
 
-    def __init__(self, where: Path, free: int, needed: int, poisoned: bool = False):
+    def __init__(self, where: Path, free: int, needed: int):
         super().__init__(28, f"the disk is full: {free} bytes free at {where}, needed about {needed}")
         self.where, self.free, self.needed = where, free, needed
-        #: True when HDF5 itself ran out of space in this process (its state is then unusable).
-        self.poisoned = poisoned
 
     def __reduce__(self):  # cross process boundaries with its fields (OSError pickles (errno, text))
-        return DiskFullError, (self.where, self.free, self.needed, self.poisoned)
+        return DiskFullError, (self.where, self.free, self.needed)
 
     def __str__(self) -> str:
         return self.strerror
@@ -346,46 +358,49 @@ def _reach_balls(obj: ArticulatedObject, low: np.ndarray, high: np.ndarray) -> l
 _RENDERERS: dict = {}
 
 
+def _renderer_key(config: RenderConfig) -> tuple:
+    return config.renderer, config.width, config.height, config.antialias
+
+
 def _renderer(config: RenderConfig):
     """One renderer per process and settings (EGL contexts cannot be shared across processes)."""
     from datagen.render import make_renderer
 
-    key = (config.renderer, config.width, config.height)
+    key = _renderer_key(config)
     if key not in _RENDERERS:
         _RENDERERS[key] = make_renderer(*key)
     return _RENDERERS[key]
 
 
 def _create(group: h5py.Group, name: str, shape, dtype, config: RenderConfig, chunks=None):
-    compression = None if config.compression == "none" else config.compression
-    return group.create_dataset(name, shape=shape, dtype=dtype, chunks=chunks,
-                                compression=compression if chunks else None)
+    """A dataset; chunked ones (the images) with the filters of ``config.compression``."""
+    filters = COMPRESSION_FILTERS[config.compression] if chunks else {}
+    return group.create_dataset(name, shape=shape, dtype=dtype, chunks=chunks, **filters)
 
 
-def _write_occupancy(group: h5py.Group, prefix: str, samples, index=None) -> None:
-    arrays = {"occ_points": samples.points.astype(np.float16), "occ_labels": samples.labels,
-              "surface_points": samples.surface_points.astype(np.float16),
-              "surface_normals": samples.surface_normals.astype(np.float16)}
-    for key, value in arrays.items():
-        if index is None:
-            group.create_dataset(f"{prefix}/{key}", data=value)
-        else:
-            group[f"{prefix}/{key}"][index] = value
+def _occupancy_arrays(samples) -> dict[str, np.ndarray]:
+    """The stored occupancy arrays of ``samples`` by dataset name, in their stored dtypes."""
+    return {"occ_points": samples.points.astype(np.float16), "occ_labels": samples.labels,
+            "surface_points": samples.surface_points.astype(np.float16),
+            "surface_normals": samples.surface_normals.astype(np.float16)}
 
 
 def render_instance(h5: h5py.File, ref: InstanceRef, config: RenderConfig, volume, on_views=None) -> dict:
     """Render every pose and view of ``ref`` into group ``/<ref.name>`` of ``h5``; returns timings (s)."""
-    timings = dict.fromkeys(("asset", "render", "maps", "occupancy", "write"), 0.0)
+    timings = dict.fromkeys(STAGES, 0.0)
     t0 = time.perf_counter()
     category = category_of(ref.category, config)
     obj, scale = instance_object(ref, config)
     _, _, canonical = joint_ranges(category, obj)
     frame = nocs_frame(obj, canonical, category.up, category.front)
+    t1 = time.perf_counter()
+    first = _renderer_key(config) not in _RENDERERS
     renderer = _renderer(config)
-    renderer.load([p.mesh for p in obj.parts])
+    renderer.load([p.mesh for p in obj.parts])  # the first load also compiles the programs
     T, V, H, W, J, P = config.poses, config.views, config.height, config.width, len(obj.joints), len(obj.parts)
     seed_keys = (config.seed, ref.category, ref.split, ref.index)
-    timings["asset"] += time.perf_counter() - t0
+    timings["asset"] += (t1 - t0) if first else time.perf_counter() - t0
+    timings["startup"] += (time.perf_counter() - t1) if first else 0.0
 
     g = h5.create_group(ref.name)
     g.attrs.update({
@@ -415,49 +430,52 @@ def render_instance(h5: h5py.File, ref: InstanceRef, config: RenderConfig, volum
                                       (np.full(3, -pad), np.full(3, 1 + pad)), occ.near, occ.uniform, occ.surface,
                                       (occ.sigma_far, occ.sigma_near), rng_for(*seed_keys, "occupancy"))
     timings["occupancy"] += time.perf_counter() - t0
-    _write_occupancy(g, "canonical", samples)
+    for key, value in _occupancy_arrays(samples).items():
+        g.create_dataset(f"canonical/{key}", data=value)
 
     n_occ = occ.near + occ.uniform
-    for key, shape, dtype in (
+    # per-pose and per-view labels are small: kept here and written once at the end
+    pose_labels = {key: np.zeros(shape, dtype) for key, shape, dtype in (
         ("joint_values", (T, J), np.float64), ("joint_pivot", (T, J, 3), np.float32),
         ("joint_axis", (T, J, 3), np.float32), ("joint_value", (T, J), np.float32),
-        ("object_pose", (T, 4, 4), np.float64), ("occ_points", (T, n_occ, 3), np.float16),
-        ("occ_labels", (T, n_occ), np.uint8), ("surface_points", (T, occ.surface, 3), np.float16),
-        ("surface_normals", (T, occ.surface, 3), np.float16),
-    ):
-        _create(g, f"poses/{key}", shape, dtype, config)
-    image_sets = {
-        "rgb": ((T, V, H, W, 3), np.uint8), "depth": ((T, V, H, W), np.float32), "mask": ((T, V, H, W), np.uint8),
-        "part_ids": ((T, V, H, W), np.uint8), "nocs": ((T, V, H, W, 3), np.float16),
-        "naocs": ((T, V, H, W, 3), np.float16),
-    }
-    for key, (shape, dtype) in image_sets.items():
-        _create(g, f"views/{key}", shape, dtype, config, chunks=(1, 1, *shape[2:]))
-    for key, shape, dtype in (
+        ("object_pose", (T, 4, 4), np.float64))}
+    view_labels = {key: np.zeros(shape, dtype) for key, shape, dtype in (
         ("intrinsics", (T, V, 3, 3), np.float64), ("extrinsics", (T, V, 4, 4), np.float64),
         ("joint_pivot_cam", (T, V, J, 3), np.float32), ("joint_axis_cam", (T, V, J, 3), np.float32),
-        ("gamma", (T, V), np.float32), ("seed", (T, V), np.int64),
-    ):
-        _create(g, f"views/{key}", shape, dtype, config)
+        ("gamma", (T, V), np.float32), ("seed", (T, V), np.int64))}
+    occupancy = {key: _create(g, f"poses/{key}", shape, dtype, config) for key, shape, dtype in (
+        ("occ_points", (T, n_occ, 3), np.float16), ("occ_labels", (T, n_occ), np.uint8),
+        ("surface_points", (T, occ.surface, 3), np.float16), ("surface_normals", (T, occ.surface, 3), np.float16))}
+    image_sets = {
+        "rgb": ((H, W, 3), np.uint8), "depth": ((H, W), np.float32), "mask": ((H, W), np.uint8),
+        "part_ids": ((H, W), np.uint8), "nocs": ((H, W, 3), np.float16), "naocs": ((H, W, 3), np.float16),
+    }
+    # one chunk per view; the V views of a pose are gathered here and written in one call per
+    # array (dataset handles kept: each h5py group lookup and small write costs ~0.1-0.2 ms)
+    images = {key: _create(g, f"views/{key}", (T, V, *shape), dtype, config, chunks=(1, 1, *shape))
+              for key, (shape, dtype) in image_sets.items()}
+    pose_images = {key: np.empty((V, *shape), dtype) for key, (shape, dtype) in image_sets.items()}
 
     probe = CollisionProbe(obj, canonical, rng_for(*seed_keys, "probes"))
     for t in range(T):
+        t0 = time.perf_counter()
         pose = sample_pose(rng_for(*seed_keys, "pose", t), category, obj, frame, config.scene, probe)
         labels = joint_labels(obj, pose.values, canonical, frame)
         naocs_from_nocs = np.concatenate([np.eye(4)[None], np.linalg.inv(part_motions(labels, P))])
+        timings["sample"] += time.perf_counter() - t0
         t0 = time.perf_counter()
         posed = occupancy_shape.samples(frame.matrix @ obj.part_transforms(pose.values), volume, occ.near,
                                         occ.uniform, occ.surface, (occ.sigma_far, occ.sigma_near),
                                         rng_for(*seed_keys, "occupancy", t))
         timings["occupancy"] += time.perf_counter() - t0
         t0 = time.perf_counter()
-        p = g["poses"]
-        p["joint_values"][t] = pose.values
-        p["joint_pivot"][t] = [lab.pivot for lab in labels]
-        p["joint_axis"][t] = [lab.axis for lab in labels]
-        p["joint_value"][t] = [lab.value for lab in labels]
-        p["object_pose"][t] = pose.object_pose
-        _write_occupancy(g, "poses", posed, t)
+        pose_labels["joint_values"][t] = pose.values
+        pose_labels["joint_pivot"][t] = [lab.pivot for lab in labels]
+        pose_labels["joint_axis"][t] = [lab.axis for lab in labels]
+        pose_labels["joint_value"][t] = [lab.value for lab in labels]
+        pose_labels["object_pose"][t] = pose.object_pose
+        for key, value in _occupancy_arrays(posed).items():
+            occupancy[key][t] = value
         timings["write"] += time.perf_counter() - t0
 
         part_poses = pose.object_pose @ obj.part_transforms(pose.values)
@@ -466,38 +484,47 @@ def render_instance(h5: h5py.File, ref: InstanceRef, config: RenderConfig, volum
         pivots = np.array([lab.pivot for lab in labels]).reshape(J, 3)
         axes = np.array([lab.axis for lab in labels]).reshape(J, 3)
         for v in range(V):
+            t0 = time.perf_counter()
             view_seed = derive_seed(*seed_keys, "view", t, v)
             view = sample_view(np.random.default_rng(view_seed), category, obj, frame, pose, W, H, config.scene)
-            t0 = time.perf_counter()
-            out = renderer.render(part_poses, view.camera, view.appearance)
             t1 = time.perf_counter()
-            mask = out.part_ids > 0
-            rgb = apply_gamma(np.where(mask[..., None], out.rgb, view.background), view.gamma)
-            nocs, naocs = nocs_maps(out.depth, out.part_ids, view.camera, nocs_from_world, naocs_from_nocs)
-            cam_from_nocs = view.camera.extrinsics @ world_from_nocs
+            out = renderer.render(part_poses, view.camera, view.appearance, nocs_from_world, naocs_from_nocs)
             t2 = time.perf_counter()
-            vg = g["views"]
-            vg["rgb"][t, v] = rgb
-            vg["depth"][t, v] = out.depth
-            # stored dtypes converted here: HDF5's own float32 -> float16 and bool -> uint8
-            # conversions made these writes about 2x slower (measured, benchmark perf datagen)
-            vg["mask"][t, v] = mask.view(np.uint8)
-            vg["part_ids"][t, v] = out.part_ids
-            vg["nocs"][t, v] = nocs.astype(np.float16)
-            vg["naocs"][t, v] = naocs.astype(np.float16)
-            vg["intrinsics"][t, v] = view.camera.intrinsics
-            vg["extrinsics"][t, v] = view.camera.extrinsics
-            vg["joint_pivot_cam"][t, v] = pivots @ cam_from_nocs[:3, :3].T + cam_from_nocs[:3, 3]
+            mask = out.part_ids > 0
+            if out.nocs is None:  # a backend without NOCS targets: back-project its depth
+                out.nocs, out.naocs = nocs_maps(out.depth, out.part_ids, view.camera, nocs_from_world,
+                                                naocs_from_nocs)
+            # stored dtypes converted here, in numpy: HDF5's own float32 -> float16 and bool -> uint8
+            # conversions made the writes about 2x slower (measured, benchmark perf datagen)
+            pose_images["rgb"][v] = apply_gamma(np.where(mask[..., None], out.rgb, view.background), view.gamma)
+            pose_images["depth"][v] = out.depth
+            pose_images["mask"][v] = mask
+            pose_images["part_ids"][v] = out.part_ids
+            pose_images["nocs"][v] = out.nocs
+            pose_images["naocs"][v] = out.naocs
+            cam_from_nocs = view.camera.extrinsics @ world_from_nocs
+            view_labels["intrinsics"][t, v] = view.camera.intrinsics
+            view_labels["extrinsics"][t, v] = view.camera.extrinsics
+            view_labels["joint_pivot_cam"][t, v] = pivots @ cam_from_nocs[:3, :3].T + cam_from_nocs[:3, 3]
             axes_cam = axes @ cam_from_nocs[:3, :3].T
-            vg["joint_axis_cam"][t, v] = axes_cam / np.linalg.norm(axes_cam, axis=-1, keepdims=True).clip(1e-12)
-            vg["gamma"][t, v] = view.gamma
-            vg["seed"][t, v] = view_seed
-            t3 = time.perf_counter()
-            timings["render"] += t1 - t0
-            timings["maps"] += t2 - t1
-            timings["write"] += t3 - t2
+            view_labels["joint_axis_cam"][t, v] = axes_cam / np.linalg.norm(axes_cam, axis=-1,
+                                                                            keepdims=True).clip(1e-12)
+            view_labels["gamma"][t, v] = view.gamma
+            view_labels["seed"][t, v] = view_seed
+            timings["sample"] += t1 - t0
+            timings["render"] += t2 - t1
+            timings["maps"] += time.perf_counter() - t2
+        t0 = time.perf_counter()
+        for key, value in pose_images.items():
+            images[key][t] = value
+        timings["write"] += time.perf_counter() - t0
         if on_views is not None:
             on_views(V)
+    t0 = time.perf_counter()
+    for group, arrays in (("poses", pose_labels), ("views", view_labels)):
+        for key, value in arrays.items():
+            g.create_dataset(f"{group}/{key}", data=value)
+    timings["write"] += time.perf_counter() - t0
     return timings
 
 
@@ -512,40 +539,120 @@ def shard_complete(path: Path, config_hash: str) -> bool:
 
 
 def write_shard(shard: ShardPlan, config: RenderConfig, out: Path, volume, on_views=None) -> dict:
-    """Render ``shard`` to ``out/<relpath>`` atomically; returns its timings."""
+    """Render ``shard`` to ``out/<relpath>`` atomically, instance after instance, through the
+    same instance files and assembly as the process pool (so the shard file is byte for byte
+    the same whichever way it was made); returns its timings."""
     final = out / shard.relpath
-    final.parent.mkdir(parents=True, exist_ok=True)
-    for stale in final.parent.glob(f"{final.name}.partial-*"):  # left by a killed run
-        stale.unlink(missing_ok=True)
-    partial = final.with_name(f"{final.name}.partial-{os.getpid()}")
+    prepare_shard(final)
     timings: dict[str, float] = {}
     needed = estimate_shard_bytes(shard, config)
     free = shutil.disk_usage(final.parent).free
     if free < DISK_HEADROOM * needed:
         raise DiskFullError(final.parent, free, int(DISK_HEADROOM * needed))
     try:
-        with _quiet_hdf5_after_disk_full(), h5py.File(partial, "w", libver="latest") as h5:
+        parts = {}
+        for ref in shard.instances:
+            parts[ref.name], t = write_instance(shard, ref, config, out, volume, on_views)
+            for key, value in t.items():
+                timings[key] = timings.get(key, 0.0) + value
+        timings["write"] = timings.get("write", 0.0) + assemble_shard(shard, config, out, parts)
+    except BaseException:
+        prepare_shard(final)  # no partial files left behind
+        raise
+    return timings
+
+
+def prepare_shard(final: Path) -> None:
+    """Make ``final``'s folder and remove what a killed run left of it (its partial files)."""
+    final.parent.mkdir(parents=True, exist_ok=True)
+    for stale in final.parent.glob(f"{final.name}.partial-*"):
+        stale.unlink(missing_ok=True)
+
+
+def write_instance(shard: ShardPlan, ref: InstanceRef, config: RenderConfig, out: Path, volume,
+                   on_views=None) -> tuple[str, dict]:
+    """Render one instance of ``shard`` into a partial file of its own beside the shard, for
+    :func:`assemble_shard` (so that the instances of one shard can render in parallel); returns
+    the file's path and the timings. Call :func:`prepare_shard` for the shard first."""
+    final = out / shard.relpath
+    path = final.with_name(f"{final.name}.partial-{ref.name}-{os.getpid()}")
+    try:
+        with _new_h5(path) as h5:
+            timings = render_instance(h5, ref, config, volume, on_views)
+    except (OSError, RuntimeError) as error:  # h5py raises RuntimeError when closing onto a full disk
+        path.unlink(missing_ok=True)
+        raise _write_error(final, error, estimate_shard_bytes(shard, config), f" (instance {ref.name})") from error
+    return str(path), timings
+
+
+def assemble_shard(shard: ShardPlan, config: RenderConfig, out: Path, parts: dict[str, str]) -> float:
+    """Write ``shard`` atomically from the instance files of :func:`write_instance` (``parts``:
+    instance name -> path; groups copied as stored, compressed chunks and all), then delete them.
+    Returns the seconds taken."""
+    start = time.perf_counter()
+
+    def fill(h5: h5py.File) -> None:
+        for ref in shard.instances:
+            with h5py.File(parts[ref.name], "r") as part:
+                part.copy(part[ref.name], h5, name=ref.name)
+
+    _write_atomically(out / shard.relpath, shard, config, fill)
+    for path in parts.values():
+        Path(path).unlink(missing_ok=True)
+    return time.perf_counter() - start
+
+
+def _write_atomically(final: Path, shard: ShardPlan, config: RenderConfig, fill: Callable[[h5py.File], None]) -> None:
+    """Write the shard file ``final`` under a temporary name: root attributes, ``fill(h5)``, then
+    ``complete``, fsync and rename into place."""
+    partial = final.with_name(f"{final.name}.partial-{os.getpid()}")
+    try:
+        with _new_h5(partial) as h5:
             h5.attrs.update({"format_version": FORMAT_VERSION, "category": shard.category, "split": shard.split,
                              "shard_index": shard.index, "config_hash": config.hash, "complete": False,
                              "instances": [r.name for r in shard.instances]})
-            for ref in shard.instances:
-                for key, value in render_instance(h5, ref, config, volume, on_views).items():
-                    timings[key] = timings.get(key, 0.0) + value
+            fill(h5)
             h5.attrs["complete"] = True
         with open(partial, "rb") as f:
             os.fsync(f.fileno())
         os.replace(partial, final)
-    except (OSError, RuntimeError) as error:  # h5py reports some failed writes as RuntimeError
-        free = shutil.disk_usage(final.parent).free  # before the partial file is removed
+    except (OSError, RuntimeError) as error:  # h5py raises RuntimeError when closing onto a full disk
         partial.unlink(missing_ok=True)
-        if _is_disk_full(error) or free < DISK_FULL_BYTES:
-            raise DiskFullError(final.parent, free, needed, poisoned=True) from error
-        if isinstance(error, RuntimeError):
-            raise
-        raise OSError(f"writing shard {final}: {error.strerror or error}") from error
+        raise _write_error(final, error, estimate_shard_bytes(shard, config)) from error
     finally:
         partial.unlink(missing_ok=True)
-    return timings
+
+
+@contextlib.contextmanager
+def _new_h5(path: Path):
+    """An HDF5 file created at ``path`` for writing, flushed at the end of the block.
+
+    A failed block leaves the file emptied before it is closed: closing flushes what HDF5
+    still holds, and such a flush failing on a full disk inside h5py's ``File.close`` left
+    h5py in a state that crashed the interpreter at exit (h5py 3.16 / HDF5 2.0, measured).
+    """
+    h5 = h5py.File(path, "w", libver="latest", rdcc_nbytes=WRITE_CHUNK_CACHE)
+    try:
+        with _quiet_hdf5_after_disk_full():
+            yield h5
+            h5.flush()
+    except BaseException:
+        os.truncate(path, 0)  # the file is garbage now; freeing its space lets the close succeed
+        try:
+            h5.close()
+        except (OSError, RuntimeError):
+            pass  # a second symptom of the error being raised, which is the one to report
+        raise
+    h5.close()
+
+
+def _write_error(final: Path, error: OSError | RuntimeError, needed: int, what: str = "") -> OSError:
+    """The error to raise for a failed write of shard ``final``: :class:`DiskFullError` (one line,
+    free and needed bytes) when the disk ran out, else an ``OSError`` naming the shard."""
+    free = shutil.disk_usage(final.parent).free
+    if _is_disk_full(error) or free < DISK_FULL_BYTES:
+        return DiskFullError(final.parent, free, needed)
+    return OSError(f"writing shard {final}{what}: {getattr(error, 'strerror', None) or error}")
 
 
 # ------------------------------------------------------------------- manifest
@@ -588,7 +695,9 @@ def write_manifest(out: Path, plan: DatasetPlan) -> dict:
     card = (Path(__file__).resolve().parents[1] / "dataset_card.md").read_text().format(
         format_version=FORMAT_VERSION, generator_version=_generator_text(), seed=config.seed, config_hash=config.hash,
         categories=", ".join(config.categories), num_views=total_views, num_shards=len(shards),
-        total_bytes=f"{total_bytes / 1e6:.1f} MB", compression=config.compression, occ_near=config.occupancy.near,
+        total_bytes=f"{total_bytes / 1e6:.1f} MB", compression=config.compression,
+        colour_sampling="4x MSAA (antialias)" if config.antialias else "centre-sampled (no anti-aliasing)",
+        occ_near=config.occupancy.near,
         occ_uniform=config.occupancy.uniform, occ_surface=config.occupancy.surface)
     _atomic_write(out / "DATASET_CARD.md", card)
     _atomic_write(out / "manifest.json", json.dumps(manifest, indent=2) + "\n")
@@ -654,10 +763,68 @@ def _init_worker(queue) -> None:
     global _QUEUE
     _QUEUE = queue
     # llvmpipe's raster threads are pinned by datagen.render.pyrender_backend (determinism).
+    # a worker outlived a `kill -9` of the run and kept rendering into a shard that the next
+    # run resumes: leave as soon as the parent is gone
+    parent = multiprocessing.parent_process()
+    if parent is not None:
+        threading.Thread(target=_exit_with, args=(parent.sentinel,), daemon=True).start()
 
 
-def _worker(shard: ShardPlan, config: RenderConfig, out: str, volume) -> dict:
-    return write_shard(shard, config, Path(out), volume, on_views=lambda n: _QUEUE.put(n))
+def _exit_with(sentinel) -> None:
+    multiprocessing.connection.wait([sentinel])
+    os._exit(1)
+
+
+def _worker(shard: ShardPlan, ref: InstanceRef, config: RenderConfig, out: str, volume) -> tuple[str, dict]:
+    return write_instance(shard, ref, config, Path(out), volume, on_views=lambda n: _QUEUE.put(n))
+
+
+def _render_instances_in_pool(todo: list[ShardPlan], config: RenderConfig, out: Path, volumes: dict, workers: int,
+                              on_views: Callable[[int], None]) -> dict:
+    """Render ``todo`` on ``workers`` processes, one task per instance, in plan order: every
+    worker stays busy until the last instance (a task per shard left one worker idle through
+    the last shard). Each shard is assembled from its instance files, in the plan's order,
+    as soon as its last instance is done. Returns the summed timings."""
+    timings: dict[str, float] = {}
+    for shard in todo:
+        prepare_shard(out / shard.relpath)
+    parts: dict[str, dict[str, str]] = {s.relpath: {} for s in todo}
+    ctx = get_context("spawn")
+    # views done, from the workers (inherited at their start; no manager process that a kill -9
+    # of this one would leave behind)
+    queue = ctx.Queue()
+    units = [(s, ref) for s in todo for ref in s.instances]
+    try:
+        with ProcessPoolExecutor(min(workers, len(units)), mp_context=ctx, initializer=_init_worker,
+                                 initargs=(queue,)) as pool:
+            pending = {pool.submit(_worker, s, ref, config, str(out), volumes[s.category]): (s, ref)
+                       for s, ref in units}
+            try:
+                while pending:
+                    done, _ = wait(pending, timeout=0.2)
+                    while not queue.empty():
+                        on_views(queue.get())
+                    for future in done:
+                        shard, ref = pending.pop(future)
+                        path, t = _result(future, shard, out, config)
+                        for key, value in t.items():
+                            timings[key] = timings.get(key, 0.0) + value
+                        parts[shard.relpath][ref.name] = path
+                        if len(parts[shard.relpath]) == len(shard.instances):
+                            timings["write"] = timings.get("write", 0.0) + assemble_shard(
+                                shard, config, out, parts.pop(shard.relpath))
+            except BaseException:
+                for future in pending:  # fail now, not after every queued instance has rendered
+                    future.cancel()
+                raise
+    except BaseException:
+        for relpath in parts:  # the shards not assembled: no partial files left behind
+            prepare_shard(out / relpath)
+        raise
+    while not queue.empty():  # the workers have exited: everything they sent is here
+        on_views(queue.get())
+    queue.close()
+    return timings
 
 
 def _result(future, shard: ShardPlan, out: Path, config: RenderConfig) -> dict:
@@ -725,26 +892,11 @@ def run(config: RenderConfig, out: str | Path, workers: int = 1, shard: tuple[in
             for t in render_on_ray(todo, config, out, plan.volumes, workers, address,
                                    on_views=bar.update if progress else None):
                 add(t)
-        elif workers == 1 or len(todo) <= 1:
+        elif workers == 1 or sum(len(s.instances) for s in todo) <= 1:
             for s in todo:
                 add(write_shard(s, config, out, plan.volumes[s.category], on_views=bar.update))
         else:
-            ctx = get_context("spawn")
-            # the manager (a server process for the progress queue) must be shut down, or it outlives us
-            with ctx.Manager() as manager:
-                queue = manager.Queue()
-                with ProcessPoolExecutor(min(workers, len(todo)), mp_context=ctx, initializer=_init_worker,
-                                         initargs=(queue,)) as pool:
-                    futures = {pool.submit(_worker, s, config, str(out), plan.volumes[s.category]): s for s in todo}
-                    pending = set(futures)
-                    while pending:
-                        done, pending = wait(pending, timeout=0.2)
-                        while not queue.empty():
-                            bar.update(queue.get())
-                        for future in done:
-                            add(_result(future, futures[future], out, config))
-                    while not queue.empty():
-                        bar.update(queue.get())
+            add(_render_instances_in_pool(todo, config, out, plan.volumes, workers, bar.update))
     complete = all(shard_complete(out / s.relpath, config.hash) for s in plan.shards)
     manifest = write_manifest(out, plan) if complete else None
     return RunResult(manifest, [s.relpath for s in todo], skipped, timings, time.perf_counter() - start)
