@@ -199,6 +199,42 @@ def _strings(values) -> list[str]:
     return [v.decode() if isinstance(v, bytes) else str(v) for v in np.atleast_1d(values)]
 
 
+@dataclass
+class _PendingDataset:
+    """What the checks need of a manifest, for a shard that has none yet (``datagen render``
+    checks each instance before it is assembled into a shard: :func:`check_rendered_instance`)."""
+
+    root: Path
+    config: dict
+    categories: dict
+    config_hash: str = ""
+    format_version: str = ""
+
+    def category_info(self, category: str) -> dict:
+        return self.categories[category]
+
+    def volume(self, category: str, posed: bool = True) -> tuple[np.ndarray, np.ndarray]:
+        low, high = np.asarray(self.categories[category]["posed_volume" if posed else "canonical_volume"],
+                               dtype=np.float64)
+        return low, high
+
+
+def check_rendered_instance(path: str | Path, name: str, category: str, split: str, config: dict,
+                            category_info: dict, poses: int, views: int) -> list[Problem]:
+    """The problems ``datagen verify`` would find in instance ``name`` of the file ``path``, short of
+    the per-view image cross-checks (depth vs NOCS through the cameras, masks vs part ids): the
+    attributes, layout, part meshes, occupancy (inside fractions included), joint labels and
+    sampled values. ``datagen render`` runs it on every instance before a shard is assembled, so
+    that it never marks complete a shard that verify rejects; the image maps are exact by
+    construction (one render pass, tested) and their cross-checks cost about as much as rendering."""
+    dataset = _PendingDataset(Path(path).parent, config, {category: category_info})
+    shard = ShardInfo(Path(path).name, category, split, (name,), poses, poses * views, 0, "")
+    check = _ShardCheck(dataset, shard)
+    with h5py.File(path, "r") as h5:
+        _InstanceCheck(check, h5[name], name).run(views=False)
+    return check.problems
+
+
 class _ShardCheck:
     def __init__(self, dataset: Dataset, shard: ShardInfo):
         self.dataset, self.shard = dataset, shard
@@ -306,7 +342,7 @@ class _InstanceCheck:
             self.problem(path, f"cannot read ({error}); truncated or corrupt data")
             return None
 
-    def run(self) -> None:
+    def run(self, views: bool = True) -> None:
         attrs_ok = self.check_attrs()
         ok = self.check_layout()
         if not attrs_ok:
@@ -314,7 +350,8 @@ class _InstanceCheck:
         self.check_parts()
         self.check_occupancy(ok)
         labels = self.check_poses(ok)
-        self.check_views(ok, labels)
+        if views:
+            self.check_views(ok, labels)
         self.flush()
 
     # -------------------------------------------------------------- attributes

@@ -44,7 +44,7 @@ from datagen.render.backends import check_backend, render_on_ray
 from datagen.render.scene import apply_gamma, joint_ranges, sample_pose, sample_view
 from datagen.seeding import derive_seed, rng_for
 from datagen.sources import source_assets
-from datagen.verify import sha256_of
+from datagen.verify import check_rendered_instance, sha256_of
 
 #: Procedural test instances use asset indices from here on, so the test set does
 #: not change when the number of training instances does.
@@ -58,8 +58,9 @@ RUN_RECORD = ".datagen/run.json"
 #: Where a worker's time goes, as :func:`render_instance` reports it (seconds): the renderer's
 #: start (once per process: GL context, programs); loading the asset; sampling poses and views
 #: (cameras, lights, backgrounds); the render pass; maps (compositing, dtype conversion,
-#: camera-frame labels); occupancy labels; storage (HDF5 writes and compression, assembly).
-STAGES = ("startup", "asset", "sample", "render", "maps", "occupancy", "write")
+#: camera-frame labels); occupancy labels; storage (HDF5 writes and compression, assembly);
+#: the check of each rendered instance before its shard is assembled (``write_instance``).
+STAGES = ("startup", "asset", "sample", "render", "maps", "occupancy", "write", "verify")
 #: HDF5 chunk cache of the files written (bytes). None: every chunk is written whole, so a cache
 #: only delays the write; with a full disk the delayed write then failed in h5py's File.close
 #: (see :func:`_new_h5`) instead of in the write that caused it.
@@ -582,6 +583,16 @@ def write_instance(shard: ShardPlan, ref: InstanceRef, config: RenderConfig, out
     except (OSError, RuntimeError) as error:  # h5py raises RuntimeError when closing onto a full disk
         path.unlink(missing_ok=True)
         raise _write_error(final, error, estimate_shard_bytes(shard, config), f" (instance {ref.name})") from error
+    t0 = time.perf_counter()
+    problems = check_rendered_instance(path, ref.name, shard.category, shard.split, config.to_dict(),
+                                       category_info(shard.category, config, volume), config.poses, config.views)
+    timings["verify"] = time.perf_counter() - t0
+    if problems:
+        path.unlink(missing_ok=True)
+        asset = ref.source or f"procedural {ref.category} instance {ref.asset_index}"
+        more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
+        raise ValueError(f"{asset}: the rendered instance fails datagen verify, so shard {shard.relpath} is not "
+                         f"marked complete: {problems[0].field}: {problems[0].message}{more}")
     return str(path), timings
 
 
@@ -656,6 +667,22 @@ def _write_error(final: Path, error: OSError | RuntimeError, needed: int, what: 
 
 
 # ------------------------------------------------------------------- manifest
+def category_info(name: str, config: RenderConfig, posed_volume) -> dict:
+    """The manifest's entry for category ``name``: parts, joints, canonical and posed volumes
+    (and the derived category's table for a URDF rendered without one)."""
+    c = category_of(name, config)
+    info = {
+        "parts": list(c.parts), "joints": [{"name": j.name, "type": j.type, "parent": j.parent, "child": j.child,
+                                            "unit": j.unit, "range": list(j.range), "canonical": j.canonical}
+                                           for j in c.joints],
+        "canonical_volume": [[-config.occupancy.padding] * 3, [1 + config.occupancy.padding] * 3],
+        "posed_volume": [list(map(float, v)) for v in posed_volume],
+    }
+    if config.derived_category is not None and config.derived_category.get("name") == name:
+        info["derived"] = config.derived_category
+    return info
+
+
 def write_manifest(out: Path, plan: DatasetPlan) -> dict:
     """Write ``manifest.json`` (atomically) and ``DATASET_CARD.md`` for a complete ``plan``."""
     config = plan.config
@@ -674,16 +701,7 @@ def write_manifest(out: Path, plan: DatasetPlan) -> dict:
         total_views += views
     categories = {}
     for name in config.categories:
-        c = category_of(name, config)
-        categories[name] = {
-            "parts": list(c.parts), "joints": [{"name": j.name, "type": j.type, "parent": j.parent, "child": j.child,
-                                                "unit": j.unit, "range": list(j.range), "canonical": j.canonical}
-                                               for j in c.joints],
-            "canonical_volume": [[-config.occupancy.padding] * 3, [1 + config.occupancy.padding] * 3],
-            "posed_volume": plan.volumes[name],
-        }
-        if config.derived_category is not None and config.derived_category.get("name") == name:
-            categories[name]["derived"] = config.derived_category
+        categories[name] = category_info(name, config, plan.volumes[name])
         splits.setdefault(name, {}).setdefault("train", [])
         splits[name].setdefault("test", [])
     manifest = {

@@ -265,3 +265,27 @@ def test_closing_one_renderer_leaves_the_others_working():
     view = keep.render(np.eye(4)[None], camera, look)
     assert (view.part_ids > 0).sum() > 20
     keep.close()
+
+
+def test_an_instance_that_verify_rejects_never_completes_a_shard(tmp_path, monkeypatch):
+    """The original bug: sampled joint values outside the category's range (real laptops' lids
+    through their base) rendered and exited 0, and only `datagen verify` said so afterwards."""
+    import dataclasses
+
+    import datagen.render.job as job
+
+    real = job.sample_pose
+
+    def beyond_the_range(*args, **kwargs):
+        pose = real(*args, **kwargs)
+        return dataclasses.replace(pose, values=pose.values + 3.0)
+
+    monkeypatch.setattr(job, "sample_pose", beyond_the_range)
+    config = tiny_config(categories=("laptop",), train_instances=1, test_instances=0)
+    out = tmp_path / "data"
+    with pytest.raises(ValueError, match=r"procedural laptop instance 0: the rendered instance fails datagen verify, "
+                                         r"so shard laptop/train/shard-00000\.h5 is not marked complete: "
+                                         r"train_00000/poses/joint_values: joint values outside"):
+        run(config, out, progress=False)
+    assert not (out / "laptop/train/shard-00000.h5").exists()
+    assert not list(out.rglob("*.partial-*"))
