@@ -325,9 +325,13 @@ _DATA = click.Path(exists=True, file_okay=False, path_type=Path)
 @click.argument("data", type=_DATA)
 @click.option("--workers", type=click.IntRange(min=1), default=lambda: os.cpu_count() or 1,
               show_default="number of CPUs", help="Processes checking shards in parallel (same findings).")
+@click.option("--rerender", type=click.IntRange(min=0), default=0, show_default=True, metavar="K",
+              help="Also re-render K random views (and their occupancy) from the manifest and seeds and compare "
+                   "them bit for bit with the stored arrays (catches edits that checksums rewritten to match hide).")
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True, help="Seed of the --rerender picks.")
 @click.option("--progress/--no-progress", default=True, show_default=True)
 @user_errors
-def verify_command(data, workers, progress):
+def verify_command(data, workers, rerender, seed, progress):
     """Check every shard of DATA against its manifest and the dataset card.
 
     Sizes and sha256, root attributes, every field's shape and dtype, value ranges
@@ -339,10 +343,13 @@ def verify_command(data, workers, progress):
     Examples:
       datagen verify data/
       datagen verify data/ --workers 1
+      datagen verify data/ --rerender 5     # and re-render 5 random views exactly
     """
-    from datagen.verify import verify_dataset
+    from datagen.verify import rerender_problems, verify_dataset
 
     report = verify_dataset(data, progress=progress, workers=workers)
+    if rerender:
+        report.problems.extend(rerender_problems(data, rerender, seed=seed, progress=progress))
     for problem in report.problems:
         click.echo(str(problem))
     click.echo(report.summary())

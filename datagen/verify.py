@@ -168,6 +168,74 @@ def verify_dataset(root: str | Path, progress: bool = False, on_problem: Callabl
     return report
 
 
+#: Instance fields compared by ``--rerender``, per picked (pose, view): images and per-view labels.
+RERENDER_VIEW_FIELDS = ("rgb", "depth", "mask", "part_ids", "nocs", "naocs", "intrinsics", "extrinsics",
+                        "joint_pivot_cam", "joint_axis_cam", "gamma", "seed")
+#: ... per picked pose: joint labels, pose, occupancy samples.
+RERENDER_POSE_FIELDS = ("joint_values", "joint_pivot", "joint_axis", "joint_value", "object_pose", "occ_points",
+                        "occ_labels", "surface_points", "surface_normals")
+
+
+def rerender_problems(root: str | Path, count: int, seed: int = 0, progress: bool = False) -> list[Problem]:
+    """Re-render ``count`` random views (and their pose's occupancy) from the manifest's config
+    and seeds, and compare them bit for bit with what is stored (rendering is deterministic, so
+    any difference is an edit or corruption: a pixel, a label, a seed, a gamma, the config or a
+    volume in the manifest). Each pick re-renders its whole instance into a temporary file.
+
+    The manifest's config must hash to its ``config_hash`` (an edited config is reported and not
+    re-rendered). Picks are drawn with ``seed`` over (instance, pose, view)."""
+    import tempfile
+
+    from tqdm import tqdm
+
+    from datagen.config import RenderConfig
+    from datagen.render.job import InstanceRef, render_instance
+
+    dataset = open_dataset(root)
+    manifest_path = Path(root) / "manifest.json"
+    try:
+        config = RenderConfig.from_dict(dataset.config)
+    except (TypeError, ValueError) as error:
+        return [Problem(str(manifest_path), "config", f"cannot be read back as a render config: {error}")]
+    if config.hash != dataset.config_hash:
+        return [Problem(str(manifest_path), "config_hash", f"is {dataset.config_hash}, but the config hashes to "
+                                                          f"{config.hash} (config edited, or made by another "
+                                                          "generator version): cannot re-render it")]
+    items = [(shard, name) for shard in dataset.shards for name in shard.instances]
+    rng = np.random.default_rng(seed)
+    picks = [(items[int(rng.integers(len(items)))], int(rng.integers(config.poses)), int(rng.integers(config.views)))
+             for _ in range(count)] if items else []
+    problems = []
+    for (shard, name), t, v in tqdm(picks, desc="rerender", unit="view", disable=not progress):
+        label = str(dataset.root / shard.path)
+        try:
+            with h5py.File(dataset.root / shard.path, "r") as h5:
+                stored = h5[name]
+                attrs = stored.attrs
+                source = _strings(attrs["source"])[0]
+                ref = InstanceRef(shard.category, shard.split, int(attrs["index"]),
+                                  None if int(attrs["asset_index"]) < 0 else int(attrs["asset_index"]),
+                                  None if source.startswith("procedural:") else source)
+                with tempfile.TemporaryDirectory(prefix="datagen-rerender-") as tmp:
+                    with h5py.File(Path(tmp) / "instance.h5", "w") as fresh:
+                        render_instance(fresh, ref, config, dataset.volume(shard.category, posed=True))
+                        again = fresh[name]
+                        fields = [(f"views/{k}", (t, v)) for k in RERENDER_VIEW_FIELDS]
+                        fields += [(f"poses/{k}", (t,)) for k in RERENDER_POSE_FIELDS]
+                        fields += [(f"canonical/{k}", ()) for k in ("occ_points", "occ_labels")]
+                        for path, index in fields:
+                            a, b = stored[path][index], again[path][index]
+                            if not np.array_equal(a, b, equal_nan=True):
+                                place = f"pose {t} view {v}" if len(index) == 2 else (f"pose {t}" if index else "")
+                                differ = int(np.sum(a != b)) if np.shape(a) == np.shape(b) else "shape"
+                                problems.append(Problem(label, f"{name}/{path}", f"re-rendered from the manifest's "
+                                                        f"config and seeds, {place or 'the canonical shape'} differs "
+                                                        f"from what is stored ({differ} values)"))
+        except (OSError, KeyError, ValueError) as error:
+            problems.append(Problem(label, name, f"cannot re-render: {type(error).__name__}: {error}"))
+    return problems
+
+
 _DATASETS: dict[str, Dataset] = {}
 
 
