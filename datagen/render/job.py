@@ -307,8 +307,14 @@ def _occupancy_arrays(samples) -> dict[str, np.ndarray]:
             "surface_normals": samples.surface_normals.astype(np.float16)}
 
 
-def render_instance(h5: h5py.File, ref: InstanceRef, config: RenderConfig, volume, on_views=None) -> dict:
-    """Render every pose and view of ``ref`` into group ``/<ref.name>`` of ``h5``; returns timings (s)."""
+def render_instance(h5: h5py.File, ref: InstanceRef, config: RenderConfig, volume, on_views=None,
+                    poses: tuple[int, int] | None = None) -> dict:
+    """Render every pose and view of ``ref`` into group ``/<ref.name>`` of ``h5``; returns timings (s).
+
+    ``poses=(first, stop)`` renders only those poses (every dataset keeps its full size), and
+    the canonical occupancy only with the first pose, for :func:`merge_pose_ranges`.
+    """
+    first_pose, stop_pose = (0, config.poses) if poses is None else poses
     timings = dict.fromkeys(STAGES, 0.0)
     t0 = time.perf_counter()
     category = category_of(ref.category, config)
@@ -346,13 +352,14 @@ def render_instance(h5: h5py.File, ref: InstanceRef, config: RenderConfig, volum
 
     occ = config.occupancy
     pad = occ.padding
-    t0 = time.perf_counter()
-    canonical_parts = [m.apply_transform(frame.matrix) for m in obj.posed_part_meshes(canonical)]
-    samples = occupancy_samples(canonical_parts, (np.full(3, -pad), np.full(3, 1 + pad)), occ.near, occ.uniform,
-                                occ.surface, (occ.sigma_far, occ.sigma_near), rng_for(*seed_keys, "occupancy"))
-    timings["occupancy"] += time.perf_counter() - t0
-    for key, value in _occupancy_arrays(samples).items():
-        g.create_dataset(f"canonical/{key}", data=value)
+    if first_pose == 0:
+        t0 = time.perf_counter()
+        canonical_parts = [m.apply_transform(frame.matrix) for m in obj.posed_part_meshes(canonical)]
+        samples = occupancy_samples(canonical_parts, (np.full(3, -pad), np.full(3, 1 + pad)), occ.near, occ.uniform,
+                                    occ.surface, (occ.sigma_far, occ.sigma_near), rng_for(*seed_keys, "occupancy"))
+        timings["occupancy"] += time.perf_counter() - t0
+        for key, value in _occupancy_arrays(samples).items():
+            g.create_dataset(f"canonical/{key}", data=value)
 
     n_occ = occ.near + occ.uniform
     # per-pose and per-view labels are small: kept here and written once at the end
@@ -378,7 +385,7 @@ def render_instance(h5: h5py.File, ref: InstanceRef, config: RenderConfig, volum
     pose_images = {key: np.empty((V, *shape), dtype) for key, (shape, dtype) in image_sets.items()}
 
     probe = CollisionProbe(obj, canonical, rng_for(*seed_keys, "probes"))
-    for t in range(T):
+    for t in range(first_pose, stop_pose):
         t0 = time.perf_counter()
         pose = sample_pose(rng_for(*seed_keys, "pose", t), category, obj, frame, config.scene, probe)
         labels = joint_labels(obj, pose.values, canonical, frame)
@@ -487,19 +494,50 @@ def prepare_shard(final: Path) -> None:
 
 
 def write_instance(shard: ShardPlan, ref: InstanceRef, config: RenderConfig, out: Path, volume,
-                   on_views=None) -> tuple[str, dict]:
-    """Render one instance of ``shard`` into a partial file of its own beside the shard, for
-    :func:`assemble_shard` (so that the instances of one shard can render in parallel); returns
-    the file's path and the timings. Call :func:`prepare_shard` for the shard first."""
+                   on_views=None, poses: tuple[int, int] | None = None) -> tuple[str, dict]:
+    """Render one instance of ``shard`` (or only ``poses=(first, stop)`` of it) into a partial
+    file of its own beside the shard, for :func:`assemble_shard` (so that the instances of one
+    shard can render in parallel); returns the file's path and the timings. Call
+    :func:`prepare_shard` for the shard first."""
     final = out / shard.relpath
-    path = final.with_name(f"{final.name}.partial-{ref.name}-{os.getpid()}")
+    part = "" if poses is None else f"-poses{poses[0]}"
+    path = final.with_name(f"{final.name}.partial-{ref.name}{part}-{os.getpid()}")
     try:
         with _new_h5(path) as h5:
-            timings = render_instance(h5, ref, config, volume, on_views)
+            timings = render_instance(h5, ref, config, volume, on_views, poses)
     except (OSError, RuntimeError) as error:  # h5py raises RuntimeError when closing onto a full disk
         path.unlink(missing_ok=True)
         raise OSError(f"writing shard {final} (instance {ref.name}): {_write_failure(final, error)}") from error
     return str(path), timings
+
+
+def merge_pose_ranges(ref: InstanceRef, parts: list[tuple[tuple[int, int], str]]) -> str:
+    """Merge the files of one instance rendered in pose ranges (``parts``: ((first, stop), path),
+    the first from pose 0) into the first file, which is returned; the others are deleted.
+    Compressed chunks are copied as stored; HDF5's object copy in :func:`assemble_shard` then
+    lays the instance out as if it had been rendered whole (same shard bytes)."""
+    (_, target), *others = sorted(parts)
+    with h5py.File(target, "r+") as dst:
+        group = dst[ref.name]
+        for (first, stop), path in others:
+            with h5py.File(path, "r") as src:
+                for prefix in ("poses", "views"):
+                    for key, source in src[f"{ref.name}/{prefix}"].items():
+                        _copy_poses(source, group[f"{prefix}/{key}"], first, stop)
+            Path(path).unlink()
+    return target
+
+
+def _copy_poses(source: h5py.Dataset, target: h5py.Dataset, first: int, stop: int) -> None:
+    """Poses [first, stop) (the leading axis) of ``source`` into ``target``, chunks as stored."""
+    if source.chunks is None:
+        target[first:stop] = source[first:stop]
+        return
+    # one chunk per view: (1, 1, H, W[, C]); a compressed chunk copied without decoding it
+    for index in itertools.product(range(first, stop), *(range(0, n, c) for n, c in
+                                                          zip(source.shape[1:], source.chunks[1:], strict=True))):
+        mask, data = source.id.read_direct_chunk(index)
+        target.id.write_direct_chunk(index, data, mask)
 
 
 def assemble_shard(shard: ShardPlan, config: RenderConfig, out: Path, parts: dict[str, str]) -> float:
@@ -682,44 +720,70 @@ def _exit_with(sentinel) -> None:
     os._exit(1)
 
 
-def _worker(shard: ShardPlan, ref: InstanceRef, config: RenderConfig, out: str, volume) -> tuple[str, dict]:
-    return write_instance(shard, ref, config, Path(out), volume, on_views=lambda n: _QUEUE.put(n))
+def _worker(shard: ShardPlan, ref: InstanceRef, config: RenderConfig, out: str, volume,
+            poses: tuple[int, int] | None) -> tuple[str, dict]:
+    return write_instance(shard, ref, config, Path(out), volume, on_views=lambda n: _QUEUE.put(n), poses=poses)
+
+
+def _pool_units(todo: list[ShardPlan], poses: int, workers: int) -> list[tuple]:
+    """Tasks (shard, instance, pose range or None for all) in plan order: one per instance,
+    but the last ``workers`` instances split into ``workers`` pose ranges each, so that the
+    workers finish together (with whole instances the last one ran alone)."""
+    units = [(s, ref, None) for s in todo for ref in s.instances]
+    if workers < 2 or poses < 2:
+        return units
+    bounds = np.linspace(0, poses, min(workers, poses) + 1).round().astype(int)
+    tail = units[-workers:]
+    return units[:-workers] + [(s, ref, (int(a), int(b))) for s, ref, _ in tail
+                               for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
 
 
 def _render_instances_in_pool(todo: list[ShardPlan], config: RenderConfig, out: Path, volumes: dict, workers: int,
                               on_views: Callable[[int], None]) -> dict:
-    """Render ``todo`` on ``workers`` processes, one task per instance, in plan order: every
-    worker stays busy until the last instance (a task per shard left one worker idle through
-    the last shard). Each shard is assembled from its instance files, in the plan's order,
-    as soon as its last instance is done. Returns the summed timings."""
+    """Render ``todo`` on ``workers`` processes, one task per instance (the last ones per pose
+    range, see :func:`_pool_units`), in plan order: every worker stays busy to the end (a task
+    per shard left one worker idle through the last shard). Each shard is assembled from its
+    instance files, in the plan's order, as soon as its last instance is done. Returns the
+    summed timings."""
     timings: dict[str, float] = {}
     for shard in todo:
         prepare_shard(out / shard.relpath)
-    parts: dict[str, dict[str, str]] = {s.relpath: {} for s in todo}
+    units = _pool_units(todo, config.poses, workers)
+    ranges: dict[tuple[str, str], int] = {}  # (shard, instance) -> pose-range tasks
+    for shard, ref, _ in units:
+        ranges[shard.relpath, ref.name] = ranges.get((shard.relpath, ref.name), 0) + 1
+    pieces: dict[tuple[str, str], list] = {key: [] for key in ranges}  # done: ((first, stop), path)
+    parts: dict[str, dict[str, str]] = {s.relpath: {} for s in todo}  # shard -> instance -> whole file
     ctx = get_context("spawn")
     # views done, from the workers (inherited at their start; no manager process that a kill -9
     # of this one would leave behind)
     queue = ctx.Queue()
-    units = [(s, ref) for s in todo for ref in s.instances]
     try:
         with ProcessPoolExecutor(min(workers, len(units)), mp_context=ctx, initializer=_init_worker,
                                  initargs=(queue,)) as pool:
-            pending = {pool.submit(_worker, s, ref, config, str(out), volumes[s.category]): (s, ref)
-                       for s, ref in units}
+            pending = {pool.submit(_worker, s, ref, config, str(out), volumes[s.category], poses): (s, ref, poses)
+                       for s, ref, poses in units}
             try:
                 while pending:
                     done, _ = wait(pending, timeout=0.2)
                     while not queue.empty():
                         on_views(queue.get())
                     for future in done:
-                        shard, ref = pending.pop(future)
+                        shard, ref, poses = pending.pop(future)
                         path, t = future.result()
                         for key, value in t.items():
                             timings[key] = timings.get(key, 0.0) + value
-                        parts[shard.relpath][ref.name] = path
+                        key = shard.relpath, ref.name
+                        pieces[key].append((poses or (0, config.poses), path))
+                        if len(pieces[key]) < ranges[key]:
+                            continue
+                        start = time.perf_counter()
+                        done_pieces = pieces.pop(key)
+                        parts[shard.relpath][ref.name] = (done_pieces[0][1] if len(done_pieces) == 1
+                                                          else merge_pose_ranges(ref, done_pieces))
+                        timings["write"] = timings.get("write", 0.0) + time.perf_counter() - start
                         if len(parts[shard.relpath]) == len(shard.instances):
-                            timings["write"] = timings.get("write", 0.0) + assemble_shard(
-                                shard, config, out, parts.pop(shard.relpath))
+                            timings["write"] += assemble_shard(shard, config, out, parts.pop(shard.relpath))
             except BaseException:
                 for future in pending:  # fail now, not after every queued instance has rendered
                     future.cancel()
@@ -780,7 +844,7 @@ def run(config: RenderConfig, out: str | Path, workers: int = 1, shard: tuple[in
             for t in render_on_ray(todo, config, out, plan.volumes, workers, address,
                                    on_views=bar.update if progress else None):
                 add(t)
-        elif workers == 1 or sum(len(s.instances) for s in todo) <= 1:
+        elif workers == 1 or not todo:
             for s in todo:
                 add(write_shard(s, config, out, plan.volumes[s.category], on_views=bar.update))
         else:

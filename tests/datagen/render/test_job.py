@@ -9,7 +9,7 @@ import pytest
 from datagen.config import COMPRESSION_FILTERS
 from datagen.frames import NocsFrame
 from datagen.kinematics import joint_motion
-from datagen.render.job import plan_dataset, run
+from datagen.render.job import _pool_units, plan_dataset, run
 
 from .conftest import dataset_arrays, tiny_config
 
@@ -162,13 +162,25 @@ def test_identical_arrays_whatever_the_worker_count(box_lid_manifests, tmp_path)
         np.testing.assert_array_equal(one[key], two[key], err_msg=key)
 
 
+def test_the_last_instances_are_split_into_pose_ranges_for_every_worker(box_lid_manifests):
+    plan = plan_dataset(tiny_config(train_instances=3, instances_per_shard=2, poses=5))
+    units = _pool_units(plan.shards, 5, workers=2)
+    assert [(s.relpath, r.name, p) for s, r, p in units] == [
+        ("box_lid/train/shard-00000.h5", "train_00000", None), ("box_lid/train/shard-00000.h5", "train_00001", None),
+        ("box_lid/train/shard-00001.h5", "train_00002", (0, 2)), ("box_lid/train/shard-00001.h5", "train_00002", (2, 5)),
+        ("box_lid/test/shard-00000.h5", "test_00000", (0, 2)), ("box_lid/test/shard-00000.h5", "test_00000", (2, 5))]
+    assert [p for *_, p in _pool_units(plan.shards, 1, workers=2)] == [None] * 4
+
+
 def test_instance_tasks_assemble_the_same_shards_as_one_process(box_lid_manifests, tmp_path):
     # 3 train instances in shards of 2 (one shard assembled from two workers' instances) + 1 test
-    config = tiny_config(train_instances=3, instances_per_shard=2)
-    run(config, tmp_path / "one", workers=1, progress=False)
+    # (the last two instances rendered in pose ranges by both workers and merged)
+    config = tiny_config(train_instances=3, instances_per_shard=2, poses=3)
+    single = run(config, tmp_path / "one", workers=1, progress=False)
     result = run(config, tmp_path / "two", workers=2, progress=False)
     assert [s["instances"] for s in result.manifest["shards"]] == [["train_00000", "train_00001"], ["train_00002"],
                                                                    ["test_00000"]]
+    assert result.manifest == single.manifest  # byte for byte: sizes and sha256
     one, two = dataset_arrays(tmp_path / "one"), dataset_arrays(tmp_path / "two")
     assert one.keys() == two.keys() and len(one) > 40
     for key in one:
