@@ -54,7 +54,10 @@ Z_NEAR, Z_FAR = 0.01, 50.0
 #: Sample counts the renderer supports: 1 (centre-sampled) and llvmpipe's 4x MSAA.
 SAMPLE_COUNTS = (1, 4)
 _ZEROS, _ONE = np.zeros(4, np.float32), np.ones(1, np.float32)
-_ALL_TARGETS = (GL.GL_COLOR_ATTACHMENT0, GL.GL_COLOR_ATTACHMENT1, GL.GL_COLOR_ATTACHMENT2)
+#: The render targets: colour (RGBA8), z-depth + part id (RG32F), NOCS and NAOCS (RGBA32F, read
+#: as RGB: a packed readback converts to float16 2.5x faster than channels picked out of RGBA).
+_ALL_TARGETS = (GL.GL_COLOR_ATTACHMENT0, GL.GL_COLOR_ATTACHMENT1, GL.GL_COLOR_ATTACHMENT2, GL.GL_COLOR_ATTACHMENT3)
+_TARGET_FORMATS = (GL.GL_RGBA8, GL.GL_RG32F, GL.GL_RGBA32F, GL.GL_RGBA32F)
 # Appended to pyrender's mesh.vert after its ``main`` is renamed ``pyrender_main``.
 # ``position``, ``inst_m``, ``M`` and ``V`` are pyrender's own attribute and uniforms.
 _VERTEX_WRAPPER = """
@@ -81,16 +84,18 @@ uniform float target_rows;           // image height in pixels
 uniform mat4 nocs_from_camera;       // posed NOCS <- OpenCV camera frame
 uniform mat4 naocs_from_camera;      // this part's canonical-articulation NOCS <- the same
 in float target_depth;
-layout(location = 1) out vec4 target_nocs_depth;
-layout(location = 2) out vec4 target_naocs_part;
+layout(location = 1) out vec2 target_depth_part;
+layout(location = 2) out vec3 target_nocs;
+layout(location = 3) out vec3 target_naocs;
 
 void main()
 {
     SHADE
     vec2 centre = vec2(gl_FragCoord.x, target_rows - gl_FragCoord.y);  // (col + 0.5, row + 0.5)
     vec4 p = vec4((centre - target_intrinsics.zw) / target_intrinsics.xy * target_depth, target_depth, 1.0);
-    target_nocs_depth = vec4((nocs_from_camera * p).xyz, target_depth);
-    target_naocs_part = vec4((naocs_from_camera * p).xyz, target_part);
+    target_depth_part = vec2(target_depth, target_part);
+    target_nocs = (nocs_from_camera * p).xyz;
+    target_naocs = (naocs_from_camera * p).xyz;
 }
 """
 
@@ -201,13 +206,12 @@ class _TargetRenderer(pyrender.Renderer):
 
     # ---------------------------------------------------------------- targets
     def _make_targets(self) -> None:
-        """A centre-sampled framebuffer (colour RGBA8, NOCS + depth and NAOCS + part id in
-        RGBA32F, a depth buffer) and, for MSAA, a multisampled one (colour and depth)."""
+        """A centre-sampled framebuffer (the :data:`_ALL_TARGETS` and a depth buffer) and, for
+        MSAA, a multisampled one (colour and depth)."""
         self._fbo = GL.glGenFramebuffers(1)
         GL.glBindFramebuffer(GL.GL_FRAMEBUFFER, self._fbo)
-        for fmt, attachment in ((GL.GL_RGBA8, GL.GL_COLOR_ATTACHMENT0), (GL.GL_RGBA32F, GL.GL_COLOR_ATTACHMENT1),
-                                (GL.GL_RGBA32F, GL.GL_COLOR_ATTACHMENT2),
-                                (GL.GL_DEPTH_COMPONENT24, GL.GL_DEPTH_ATTACHMENT)):
+        for fmt, attachment in zip((*_TARGET_FORMATS, GL.GL_DEPTH_COMPONENT24), (*_ALL_TARGETS, GL.GL_DEPTH_ATTACHMENT),
+                                   strict=True):
             self._storage(fmt, attachment, 1)
         _check_framebuffer("centre-sampled render targets")
         if self._samples > 1:
@@ -238,15 +242,15 @@ class _TargetRenderer(pyrender.Renderer):
     # ----------------------------------------------------------------- drawing
     def draw_targets(self, view: np.ndarray, projection: np.ndarray, camera_position: np.ndarray,
                      lights: list[tuple[np.ndarray, np.ndarray, float]], ambient, background,
-                     parts: list[dict], targets: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                     parts: list[dict], targets: dict) -> tuple[np.ndarray, ...]:
         """Draw the loaded parts into the render targets and read them back.
 
         view (4, 4) world -> OpenGL camera; projection (4, 4); lights: (unit direction the
         light shines along, RGB colour, intensity) each; background: RGBA clear colour;
         parts: per loaded part its uniforms (``M``, ``naocs_from_camera``, ``target_part`` and
         the material's); targets: the other uniforms of the geometry targets.
-        Returns new arrays, row 0 at the bottom (GL order): rgb (H, W, 3) uint8,
-        (H, W, 4) float32 NOCS + z-depth, and (H, W, 4) float32 NAOCS + part id.
+        Returns new arrays, row 0 at the bottom (GL order): rgb (H, W, 3) uint8, z-depth and
+        part id (H, W) float32, NOCS and NAOCS (H, W, 3) float32.
         """
         if len(lights) > MAX_N_LIGHTS:
             raise ValueError(f"at most {MAX_N_LIGHTS} lights, got {len(lights)}")
@@ -269,12 +273,12 @@ class _TargetRenderer(pyrender.Renderer):
         GL.glBindFramebuffer(GL.GL_DRAW_FRAMEBUFFER, self._fbo)
         GL.glDisable(GL.GL_MULTISAMPLE)
         if self._samples == 1:  # everything in one shaded draw
-            GL.glDrawBuffers(3, _ALL_TARGETS)
+            GL.glDrawBuffers(len(_ALL_TARGETS), _ALL_TARGETS)
             GL.glClearBufferfv(GL.GL_COLOR, 0, np.asarray(background, np.float32))
             self._clear_geometry()
             self._draw(1, shared, parts)
         else:  # centre-sampled geometry unshaded, then the MSAA colour, resolved into attachment 0
-            GL.glDrawBuffers(3, (GL.GL_NONE, *_ALL_TARGETS[1:]))
+            GL.glDrawBuffers(len(_ALL_TARGETS), (GL.GL_NONE, *_ALL_TARGETS[1:]))
             self._clear_geometry()
             self._draw(2, shared, parts)
             GL.glBindFramebuffer(GL.GL_DRAW_FRAMEBUFFER, self._msaa_fbo)
@@ -292,8 +296,8 @@ class _TargetRenderer(pyrender.Renderer):
 
     @staticmethod
     def _clear_geometry() -> None:
-        GL.glClearBufferfv(GL.GL_COLOR, 1, _ZEROS)
-        GL.glClearBufferfv(GL.GL_COLOR, 2, _ZEROS)
+        for target in range(1, len(_ALL_TARGETS)):
+            GL.glClearBufferfv(GL.GL_COLOR, target, _ZEROS)
         GL.glClearBufferfv(GL.GL_DEPTH, 0, _ONE)
 
     def _draw(self, which: int, shared: dict, parts: list[dict]) -> None:
@@ -311,19 +315,19 @@ class _TargetRenderer(pyrender.Renderer):
             primitive._unbind()
         GL.glUseProgram(0)
 
-    def _read_targets(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _read_targets(self) -> tuple[np.ndarray, ...]:
         w, h = self.viewport_width, self.viewport_height
         GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, self._fbo)
         GL.glPixelStorei(GL.GL_PACK_ALIGNMENT, 1)
         rgb = np.empty((h, w, 3), np.uint8)
-        nocs_depth = np.empty((h, w, 4), np.float32)
-        naocs_part = np.empty((h, w, 4), np.float32)
-        for attachment, (array, fmt, kind) in zip(_ALL_TARGETS, ((rgb, GL.GL_RGB, GL.GL_UNSIGNED_BYTE),
-                                                                 (nocs_depth, GL.GL_RGBA, GL.GL_FLOAT),
-                                                                 (naocs_part, GL.GL_RGBA, GL.GL_FLOAT)), strict=True):
-            GL.glReadBuffer(attachment)
+        depth, part = np.empty((h, w), np.float32), np.empty((h, w), np.float32)
+        nocs, naocs = np.empty((h, w, 3), np.float32), np.empty((h, w, 3), np.float32)
+        for attachment, array, fmt, kind in ((0, rgb, GL.GL_RGB, GL.GL_UNSIGNED_BYTE), (1, depth, GL.GL_RED, GL.GL_FLOAT),
+                                             (1, part, GL.GL_GREEN, GL.GL_FLOAT), (2, nocs, GL.GL_RGB, GL.GL_FLOAT),
+                                             (3, naocs, GL.GL_RGB, GL.GL_FLOAT)):
+            GL.glReadBuffer(_ALL_TARGETS[attachment])
             GL.glReadPixels(0, 0, w, h, fmt, kind, array.ctypes.data)
-        return rgb, nocs_depth, naocs_part
+        return rgb, depth, part, nocs, naocs
 
 
 def _check_framebuffer(what: str) -> None:
@@ -396,14 +400,14 @@ class PyrenderRenderer:
         self._renderer._platform.make_current()
         shared = {"nocs_from_camera": nocs_from_camera, "target_intrinsics": (k[0, 0], k[1, 1], k[0, 2], k[1, 2]),
                   "target_rows": float(self.height)}
-        rgb, nocs_depth, naocs_part = self._renderer._renderer.draw_targets(
+        rgb, depth, part, nocs, naocs = self._renderer._renderer.draw_targets(
             view, projection, camera.camera_to_world[:3, 3], lights, appearance.ambient,
             (*appearance.background, 1.0), parts, shared)
         # GL rows run bottom-up
-        out = RenderedView(rgb=np.ascontiguousarray(rgb[::-1]), depth=np.ascontiguousarray(nocs_depth[::-1, :, 3]),
-                           part_ids=naocs_part[::-1, :, 3].astype(np.uint8))
+        out = RenderedView(rgb=np.ascontiguousarray(rgb[::-1]), depth=np.ascontiguousarray(depth[::-1]),
+                           part_ids=part[::-1].astype(np.uint8))
         if naocs_from_nocs is not None:
-            out.nocs, out.naocs = nocs_depth[::-1, :, :3], naocs_part[::-1, :, :3]
+            out.nocs, out.naocs = nocs[::-1], naocs[::-1]
         out.timings = {"render": time.perf_counter() - t0}
         return out
 
