@@ -180,11 +180,11 @@ def test_instance_tasks_assemble_the_same_shards_as_one_process(box_lid_manifest
     result = run(config, tmp_path / "two", workers=2, progress=False)
     assert [s["instances"] for s in result.manifest["shards"]] == [["train_00000", "train_00001"], ["train_00002"],
                                                                    ["test_00000"]]
-    assert result.manifest == single.manifest  # byte for byte: sizes and sha256
     one, two = dataset_arrays(tmp_path / "one"), dataset_arrays(tmp_path / "two")
     assert one.keys() == two.keys() and len(one) > 40
     for key in one:
         np.testing.assert_array_equal(one[key], two[key], err_msg=key)
+    assert result.manifest == single.manifest  # byte for byte: sizes and sha256
     for relpath in ("box_lid/train/shard-00000.h5", "box_lid/test/shard-00000.h5"):
         with h5py.File(tmp_path / "one" / relpath, "r") as a, h5py.File(tmp_path / "two" / relpath, "r") as b:
             assert list(a) == list(b)
