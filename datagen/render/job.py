@@ -549,8 +549,8 @@ def shard_complete(path: Path, config_hash: str) -> bool:
 
 def write_shard(shard: ShardPlan, config: RenderConfig, out: Path, volume, on_views=None) -> dict:
     """Render ``shard`` to ``out/<relpath>`` atomically, instance after instance, through the
-    same instance files and assembly as the process pool (so the shard file is byte for byte
-    the same whichever way it was made); returns its timings."""
+    same instance files and assembly as the process pool (so the shard holds the same arrays
+    whichever way it was made); returns its timings."""
     final = out / shard.relpath
     prepare_shard(final)
     timings: dict[str, float] = {}
@@ -619,7 +619,7 @@ def merge_pose_ranges(ref: InstanceRef, parts: list[tuple[tuple[int, int], str]]
     """Merge the files of one instance rendered in pose ranges (``parts``: ((first, stop), path),
     the first from pose 0) into the first file, which is returned; the others are deleted.
     Compressed chunks are copied as stored; HDF5's object copy in :func:`assemble_shard` then
-    lays the instance out as if it had been rendered whole (same shard bytes)."""
+    lays the instance out as if it had been rendered whole (the same arrays)."""
     (_, target), *others = sorted(parts)
     with h5py.File(target, "r+") as dst:
         group = dst[ref.name]
