@@ -26,6 +26,7 @@ Two methods, chosen per part when it is prepared:
 
 from __future__ import annotations
 
+import atexit
 import hashlib
 from collections import OrderedDict
 from dataclasses import dataclass
@@ -242,6 +243,9 @@ class PartInside:
 
 
 _PREPARED: OrderedDict[bytes, PartInside] = OrderedDict()
+# Free the BVHs before the interpreter's shutdown: nanobind reports instances still alive at
+# exit as leaks (a page of warnings after every run).
+atexit.register(_PREPARED.clear)
 
 
 def prepare_inside(mesh: trimesh.Trimesh) -> PartInside:

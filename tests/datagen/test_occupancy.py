@@ -1,3 +1,6 @@
+import subprocess
+import sys
+
 import igl
 import numpy as np
 import pytest
@@ -280,3 +283,19 @@ def test_a_partnet_like_laptop_encloses_its_modelled_volume(tmp_path):
     for part in obj.parts:
         assert not part.mesh.is_watertight and prepare_inside(part.mesh).method == "winding"
         assert part_volume(part.mesh, 100_000, rng) == pytest.approx(expected[part.name], rel=0.03)
+
+
+def test_prepared_inside_tests_are_freed_before_exit():
+    """The prepared-part cache is emptied by an exit handler, so its libigl BVHs are freed before
+    nanobind's leak check at interpreter shutdown (which otherwise prints a page of warnings)."""
+    script = (
+        "import atexit, trimesh\n"
+        "from datagen import occupancy\n"
+        "box = trimesh.creation.box()\n"
+        "open_box = trimesh.Trimesh(box.vertices, box.faces[box.face_normals[:, 2] < 0.5], process=False)\n"
+        "assert occupancy.prepare_inside(open_box).bvh is not None and len(occupancy._PREPARED) == 1\n"
+        "atexit._run_exitfuncs()\n"
+        "assert len(occupancy._PREPARED) == 0\n"
+    )
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
+    assert done.returncode == 0 and "leaked" not in done.stderr, done.stderr
