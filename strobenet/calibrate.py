@@ -78,7 +78,8 @@ def calibrate_threshold(model, dataset, category: str, views: int = 2, items: in
         inference = model.infer(torch.from_numpy(item["rgb"]))
         if len(inference.points) == 0:
             continue  # an empty prediction scores 0 at every level
-        prob = model.occupancy_function(inference.points, inference.point_features)
+        prob = model.occupancy_function(inference.points, inference.point_features, inference.point_views,
+                                      len(item["rgb"]))
         with torch.no_grad():
             values = prob(torch.from_numpy(queries.astype(np.float32))).numpy()
             grid = prob(nodes).numpy().reshape((resolution,) * 3)

@@ -140,6 +140,10 @@ class StrobeNetConfig:
     local_features: bool = True
     """Ablation switch: False = the grid holds only point occupancy, no stage-1 features
     (the paper's "without local features")."""
+    union_occupancy: str = "binary"
+    """Grid channel 0: binary (1 where a voxel holds a point of any view) | support (the share of
+    the input views with a point in the voxel, so that one view's stray points weigh less the
+    more views there are; train with a union stage of varied view counts, ``union_steps``)."""
     voxel_offsets: bool = False
     """Three more grid channels: the mean position of each voxel's points relative to the voxel
     centre (not in the paper). At coarse grids a laptop lid is thinner than a voxel; these say
@@ -184,6 +188,8 @@ class StrobeNetConfig:
         if self.grid_resolution < 2 ** (len(self.ifnet_widths) - 1):
             raise ValueError(f"grid_resolution {self.grid_resolution} is too small for "
                              f"{len(self.ifnet_widths)} IF-Net scales")
+        if self.union_occupancy not in ("binary", "support"):
+            raise ValueError(f"Unknown union_occupancy {self.union_occupancy!r}. Valid values are: binary, support")
         if self.grid_volume not in ("posed",):
             raise ValueError(f"Unknown grid_volume {self.grid_volume!r}. Valid values are: posed")
         if not 0.0 < self.mask_threshold < 1.0 or not 0.0 < self.mesh_threshold < 1.0:
@@ -234,11 +240,13 @@ class StrobeNetConfig:
 @dataclass(frozen=True)
 class StageSchedule:
     """Steps of each training stage: ``stage1`` = stage 1 alone (2D losses + canonical points),
-    then ``end_to_end`` = both stages with every loss. Either may be 0 (epochs are converted to
-    steps by the trainer when given as ``*_epochs``)."""
+    then ``end_to_end`` = both stages with every loss, then ``union`` = stage 2 alone on unions
+    of 1..``union_views`` views. Any may be 0 (epochs are converted to steps by the trainer when
+    given as ``*_epochs``)."""
 
     stage1: int
     end_to_end: int
+    union: int = 0
 
 
 @dataclass(frozen=True)
@@ -254,7 +262,10 @@ class Profile:
     mode: same_pose | stroboscope (the paper's: each view its own articulation);
     calibrate_items: after training, choose the mesh surface level on this many training items
     (``strobenet.calibrate``; 0 = keep the model's ``mesh_threshold``, the paper's 0.5);
-    calibrate_criterion: what chooses it, fscore (surface F-score) | iou.
+    calibrate_criterion: what chooses it, fscore (surface F-score) | iou;
+    union_steps: steps of the union stage (stage 1 frozen; stage 2 on the union of a random
+    number of views, 1..union_views, per item; 0 = no union stage), union_batch_size its items
+    per step (None = end_to_end_batch_size).
     """
 
     name: str
@@ -276,6 +287,9 @@ class Profile:
     mode: str = "stroboscope"
     calibrate_items: int = 0
     calibrate_criterion: str = "fscore"
+    union_steps: int = 0
+    union_views: int = 6
+    union_batch_size: int | None = None
     seed: int = 0
     description: str = ""
 
@@ -286,6 +300,9 @@ class Profile:
         if self.mode not in ("same_pose", "stroboscope"):
             raise ValueError(f"profile {self.name!r}: Unknown mode {self.mode!r}. Valid values are: "
                              "same_pose, stroboscope")
+        if self.union_steps < 0 or self.union_views < 1:
+            raise ValueError(f"profile {self.name!r}: union_steps must be >= 0 and union_views >= 1, got "
+                             f"{self.union_steps} and {self.union_views}")
         if self.calibrate_criterion not in CALIBRATE_CRITERIA:
             raise ValueError(f"profile {self.name!r}: Unknown calibrate_criterion {self.calibrate_criterion!r}. "
                              f"Valid values are: {', '.join(CALIBRATE_CRITERIA)}")
@@ -297,11 +314,13 @@ class Profile:
             if fixed is not None:
                 return int(fixed)
             return int(math.ceil(getattr(self, f"{stage}_epochs") * items / self.stage_batch_size(stage)))
-        return StageSchedule(steps("stage1"), steps("end_to_end"))
+        return StageSchedule(steps("stage1"), steps("end_to_end"), int(self.union_steps))
 
     def stage_batch_size(self, stage: str) -> int:
-        """Items per step of ``stage`` (stage1 | end_to_end)."""
-        if stage == "end_to_end" and self.end_to_end_batch_size is not None:
+        """Items per step of ``stage`` (stage1 | end_to_end | union)."""
+        if stage == "union" and self.union_batch_size is not None:
+            return self.union_batch_size
+        if stage in ("end_to_end", "union") and self.end_to_end_batch_size is not None:
             return self.end_to_end_batch_size
         return self.batch_size
 

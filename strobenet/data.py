@@ -18,7 +18,9 @@ Items (numpy, collated into tensors by DataLoader): rgb (Q, 3, H, W) float32 [0,
 mask (Q, H, W) float32; nocs, naocs (Q, 3, H, W) float32 NOCS frame; part_ids (Q, H, W)
 int64; joint_pivot, joint_axis (Q, J, 3) and joint_value (Q, J) float32 NOCS frame;
 pose_index, view_index (Q,) int64; occ_canonical_points (N, 3) NAOCS / occ_posed_points
-(N, 3) NOCS frame (first view's pose) with their labels (N,) float32; instance () int64.
+(N, 3) NOCS frame (first view's pose) with their labels (N,) float32; instance () int64;
+views_used () int64: how many of the Q views the item's union uses (Q, or with
+``random_view_count`` a count drawn uniformly from 1..Q per item, for the union stage).
 """
 
 from __future__ import annotations
@@ -150,12 +152,13 @@ class StrobeNetDataset(torch.utils.data.Dataset):
     stroboscope (see :class:`datagen.reader.MultiViewDataset`); occupancy_points: N points per
     shape per item (drawn without replacement from the stored ones; None = all);
     deterministic: one fixed choice per item (evaluation; then ``virtual_epochs`` is 1);
-    virtual_epochs: copies of the item list with their own random choices (training).
+    virtual_epochs: copies of the item list with their own random choices (training);
+    random_view_count: each item's ``views_used`` drawn from 1..Q (with its views and points).
     """
 
     def __init__(self, root: str | Dataset, category: str, split: str, num_views: int, image_size: tuple[int, int],
                  occupancy_points: int | None = 2048, mode: str = "stroboscope", seed: int = 0,
-                 deterministic: bool = False, virtual_epochs: int = 64):
+                 deterministic: bool = False, virtual_epochs: int = 64, random_view_count: bool = False):
         self.dataset = root if isinstance(root, Dataset) else open_dataset(root)
         self.base = MultiViewDataset(self.dataset, category, split, num_views, mode=mode, occupancy_points=None,
                                      seed=seed, deterministic=deterministic, fields=("mask",))
@@ -167,12 +170,14 @@ class StrobeNetDataset(torch.utils.data.Dataset):
         self.image_size = (int(image_size[0]), int(image_size[1]))
         self.occupancy_points, self.seed, self.deterministic = occupancy_points, seed, deterministic
         self.virtual_epochs = 1 if deterministic else int(virtual_epochs)
+        self.random_view_count = bool(random_view_count)
         self._cache: dict[int, InstanceCache] = {}
 
     def __repr__(self) -> str:
         return (f"StrobeNetDataset({str(self.dataset.root)!r}, {self.category!r}, {self.split!r}, "
                 f"num_views={self.num_views}, {self.image_size[1]}x{self.image_size[0]}, "
-                f"{self.num_items} items x {self.virtual_epochs})")
+                f"{self.num_items} items x {self.virtual_epochs}"
+                + (", 1..Q views used" if self.random_view_count else "") + ")")
 
     @property
     def num_items(self) -> int:
@@ -187,6 +192,13 @@ class StrobeNetDataset(torch.utils.data.Dataset):
         if index not in self._cache:
             self._cache[index] = load_instance(self.base.record(index), self.image_size)
         return self._cache[index]
+
+    def share_instances(self, other: StrobeNetDataset) -> None:
+        """Use ``other``'s cached instances (the same dataset, category, split and image size)."""
+        if (other.dataset.root, other.category, other.split, other.image_size) != \
+                (self.dataset.root, self.category, self.split, self.image_size):
+            raise ValueError(f"{other!r} holds other instances than {self!r}")
+        self._cache = other._cache
 
     def preload(self, progress: bool = False) -> int:
         """Read every instance now; returns the bytes held."""
@@ -219,8 +231,13 @@ class StrobeNetDataset(torch.utils.data.Dataset):
             "joint_axis": cache.joint_axis[poses],
             "joint_value": cache.joint_value[poses],
             "pose_index": poses, "view_index": views, "instance": np.int64(instance),
+            "views_used": np.int64(self.num_views),
         }
         key = self.base.instance_keys[instance]
+        if self.random_view_count:
+            rng = rng_for(self.seed, "strobenet-views-used", "fixed" if self.deterministic else epoch,
+                          key.category, key.split, key.name, t0)
+            out["views_used"] = np.int64(rng.integers(1, self.num_views + 1))
         for shape, points, labels in (("canonical", cache.occ_canonical_points, cache.occ_canonical_labels),
                                       ("posed", cache.occ_posed_points[t0], cache.occ_posed_labels[t0])):
             if self.occupancy_points is not None:

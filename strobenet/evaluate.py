@@ -226,7 +226,8 @@ def evaluate_model(model, dataset, category: str, split: str = "test", views: in
                "faces": len(rec.mesh_canonical.faces)}
         row["iou"] = iou(mesh_inside(rec.mesh_canonical, canonical_points), canonical_truth)
         if len(rec.points):
-            prob = model.occupancy_function(torch.from_numpy(rec.points), rec._features)
+            prob = model.occupancy_function(torch.from_numpy(rec.points), rec._features,
+                                          torch.from_numpy(rec.point_views), len(rec.images))
             values = prob(torch.from_numpy(canonical_points.astype(np.float32))).numpy()
             row["iou_function"] = iou(values > config.mesh_threshold, canonical_truth)
             row["iou_function_05"] = iou(values > 0.5, canonical_truth)

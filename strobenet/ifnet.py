@@ -2,8 +2,10 @@
 
 - :func:`voxelize`: the union of every view's points (any number of views, any order: a sum)
   is averaged into an R^3 grid over an axis-aligned box of the NOCS frame: channel 0 is the
-  point occupancy (1 where a voxel holds a point), channels 1..C the mean stage-1 feature of
-  the voxel's points.
+  point occupancy (1 where a voxel holds a point) or, with view indices, the views' support
+  (the share of the input views with a point in the voxel: a stray point of one view out of six
+  weighs 1/6, a surface every view sees 1), channels 1..C the mean stage-1 feature of the
+  voxel's points.
 - :class:`IFNet`: a multi-scale 3D CNN over the grid; at each scale (the input grid
   included) features are sampled trilinearly at the query point and at 6 points offset along
   +-x, +-y, +-z; all of them, concatenated with the query xyz, go through a per-point MLP to
@@ -23,12 +25,16 @@ from strobenet.config import StrobeNetConfig
 
 
 def voxelize(points: torch.Tensor, weights: torch.Tensor, features: torch.Tensor | None,
-             box: tuple, resolution: int, offsets: bool = False) -> torch.Tensor:
+             box: tuple, resolution: int, offsets: bool = False, views: torch.Tensor | None = None,
+             view_counts: torch.Tensor | None = None) -> torch.Tensor:
     """Average point features into a grid.
 
     points (B, N, 3) NOCS frame; weights (B, N) in {0, 1} (0 = not a point, e.g. background
     pixels); features (B, N, C) or None; box ((x, y, z) low, (x, y, z) high); R = resolution.
-    Returns (B, 1 + C (+ 3), R, R, R) float: occupancy, then mean features (0 in empty voxels),
+    views (B, N) int64, the view of each point, and view_counts (B,) the number of input views of
+    each item (a view without points still counts): channel 0 becomes the share of the views
+    with a point in the voxel instead of 0/1.
+    Returns (B, 1 + C (+ 3), R, R, R) float: occupancy or support, then mean features (0 in empty voxels),
     then with ``offsets`` the mean position of the voxel's points relative to its centre, in
     voxels (-0.5..0.5): the sub-voxel place of a surface thinner than a voxel.
     Points outside the box are dropped. Differentiable with respect to ``features``.
@@ -45,7 +51,14 @@ def voxelize(points: torch.Tensor, weights: torch.Tensor, features: torch.Tensor
     w = inside.to(points.dtype).reshape(-1)
     flat = flat.reshape(-1)
     count = points.new_zeros(b * resolution ** 3).index_add_(0, flat, w)
-    channels = [(count > 0).to(points.dtype)]
+    if views is None:
+        channels = [(count > 0).to(points.dtype)]
+    else:
+        q = int(views.max()) + 1 if views.numel() else 1
+        seen = points.new_zeros(b * resolution ** 3 * q).index_add_(0, flat * q + views.reshape(-1), w)
+        distinct = (seen.reshape(-1, q) > 0).sum(-1).to(points.dtype).reshape(b, -1)
+        counts = view_counts.to(points.dtype).clamp_min(1.0)[:, None]
+        channels = [(distinct / counts).reshape(-1)]
     if features is not None and features.shape[-1] > 0:
         c = features.shape[-1]
         summed = features.new_zeros(b * resolution ** 3, c).index_add_(0, flat, features.reshape(-1, c) * w[:, None])

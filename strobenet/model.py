@@ -11,8 +11,11 @@
 
 ``forward(batch)`` returns the loss dict the shared harness (:mod:`training.loop`) needs;
 ``infer`` / ``reconstruct`` run it on images (see :mod:`strobenet.reconstruction`).
-Training has two stages (``set_stage``): 1 = stage 1 alone (the 2D losses and the canonical
-point loss; stage 2 frozen and not run), 2 = end to end (every loss).
+Training has up to three stages (``set_stage``): 1 = stage 1 alone (the 2D losses and the
+canonical point loss; stage 2 frozen and not run), 2 = end to end (every loss), 3 = the union
+stage (stage 1 frozen and run without gradients; stage 2 learns from unions of as many views as
+each item's ``views_used``, so it sees unions of every size it will be given, not only the
+training view count).
 """
 
 from __future__ import annotations
@@ -85,12 +88,22 @@ class StrobeNet(nn.Module):
 
     # ------------------------------------------------------------------ training stage
     def set_stage(self, stage: int) -> None:
-        """1: stage 1 alone (stage 2 frozen, not run); 2: end to end."""
-        if stage not in (1, 2):
-            raise ValueError(f"stage must be 1 or 2, got {stage!r}")
+        """1: stage 1 alone (stage 2 frozen, not run); 2: end to end; 3: the union stage (stage 1
+        frozen, in eval mode: its normalisation statistics stay as stage 2 left them)."""
+        if stage not in (1, 2, 3):
+            raise ValueError(f"stage must be 1, 2 or 3, got {stage!r}")
         self.stage = stage
         for p in self.stage2.parameters():
-            p.requires_grad_(stage == 2)
+            p.requires_grad_(stage >= 2)
+        for p in self.stage1.parameters():
+            p.requires_grad_(stage <= 2)
+        self.train(self.training)
+
+    def train(self, mode: bool = True):
+        super().train(mode)
+        if self.stage == 3:
+            self.stage1.eval()
+        return self
 
     # ------------------------------------------------------------------ building blocks
     def lift(self, rgb: torch.Tensor) -> Stage1Output:
@@ -115,12 +128,23 @@ class StrobeNet(nn.Module):
         points = out.nocs.flatten(-2).transpose(-1, -2)  # (B, Q, HW, 3)
         return canonicalize(self.kinematics, points, part_weights, pivot, motion)
 
-    def grid(self, points: torch.Tensor, weights: torch.Tensor, features: torch.Tensor | None) -> torch.Tensor:
-        """Union of points (B, N, 3) with weights (B, N) and features (B, N, C) -> (B, 1 + C', R^3)."""
+    def grid(self, points: torch.Tensor, weights: torch.Tensor, features: torch.Tensor | None,
+             views: torch.Tensor | None = None, view_counts: torch.Tensor | None = None) -> torch.Tensor:
+        """Union of points (B, N, 3) with weights (B, N) and features (B, N, C) -> (B, 1 + C', R^3).
+
+        views (B, N): each point's view, view_counts (B,): the items' input views (for the
+        ``support`` union occupancy; None = one view)."""
         if not self.config.local_features:
             features = None
+        if self.config.union_occupancy == "support":
+            if views is None:
+                views = torch.zeros(points.shape[:2], dtype=torch.int64, device=points.device)
+            if view_counts is None:
+                view_counts = views.new_ones(points.shape[0])
+        else:
+            views = view_counts = None
         grid = voxelize(points, weights, features, self.config.grid_box, self.config.grid_resolution,
-                        offsets=self.config.voxel_offsets)
+                        offsets=self.config.voxel_offsets, views=views, view_counts=view_counts)
         return grid.contiguous(memory_format=torch.channels_last_3d) if self.channels_last else grid
 
     def occupancy_logits(self, grid: torch.Tensor, queries: torch.Tensor) -> torch.Tensor:
@@ -131,7 +155,9 @@ class StrobeNet(nn.Module):
     def forward(self, batch: dict) -> dict[str, torch.Tensor]:
         """The loss dict of a training batch (a collated :class:`strobenet.data.StrobeNetDataset`
         batch: rgb (B, Q, 3, H, W), mask, nocs, naocs, part_ids, joint_pivot/axis/value,
-        pose_index, occ_{canonical,posed}_{points,labels})."""
+        pose_index, occ_{canonical,posed}_{points,labels}; for stage 3 also views_used (B,))."""
+        if self.stage == 3:
+            return self._union_forward(batch)
         c = self.config
         out = self.lift(batch["rgb"])
         fg = batch["mask"]  # (B, Q, H, W)
@@ -155,27 +181,10 @@ class StrobeNet(nn.Module):
                    "motion": c.w_motion, "consistency": c.w_consistency, "canonical": c.w_canonical}
         if self.stage == 2:
             point_weights, hard = self._foreground_and_parts(out)
-            hard_canonical = self.canonical_points(out, hard, pivot, motion)  # (B, Q, HW, 3)
-            features = out.features.flatten(-2).transpose(-1, -2).flatten(1, 2)  # (B, QHW, C)
-            flat_w = point_weights.flatten(1, 2)
-            canonical_items = slice(0, b)
-            if c.posed_targets:
-                posed_items = slice(0, b)
-                if c.stage2_split and b > 1:
-                    canonical_items, posed_items = slice(0, b // 2), slice(b // 2, b)
-                # network re-posing: the union, moved to the first view's articulation
-                first = part_motions(self.kinematics, joint_motions(self.kinematics, pivot[posed_items, 0],
-                                                                    motion[posed_items, 0]))
-                posed = apply_part_motions(first[:, None], hard_canonical[posed_items], hard[posed_items])
-                grid = self.grid(posed.flatten(1, 2), flat_w[posed_items], features[posed_items])
-                logits = self.occupancy_logits(grid, batch["occ_posed_points"][posed_items])
-                losses["occ_posed"] = L.occupancy_loss(logits, batch["occ_posed_labels"][posed_items])
-                weights["occ_posed"] = c.w_occupancy
-            grid = self.grid(hard_canonical[canonical_items].flatten(1, 2), flat_w[canonical_items],
-                             features[canonical_items])
-            logits = self.occupancy_logits(grid, batch["occ_canonical_points"][canonical_items])
-            losses["occ_canonical"] = L.occupancy_loss(logits, batch["occ_canonical_labels"][canonical_items])
-            weights["occ_canonical"] = c.w_occupancy
+            occupancy = self._occupancy_losses(out, point_weights, hard, pivot, motion, batch,
+                                               torch.full((b,), q, device=fg.device))
+            losses.update(occupancy)
+            weights.update({k: c.w_occupancy for k in occupancy})
         total = sum(weights[k] * losses[k] for k in weights)
         with torch.no_grad():
             pred_fg = out.mask_logit > 0
@@ -183,6 +192,54 @@ class StrobeNet(nn.Module):
             union = (pred_fg | (fg > 0.5)).sum().clamp_min(1)
             losses["mask_iou"] = inter.float() / union.float()
         return {"loss": total, **losses}
+
+    def _union_forward(self, batch: dict) -> dict[str, torch.Tensor]:
+        """Stage 3: the occupancy losses of unions of each item's first ``views_used`` views,
+        built as at inference (predicted foreground and parts, votes from predicted pixels)."""
+        with torch.no_grad():
+            out = self.lift(batch["rgb"])
+            point_weights, hard = self._foreground_and_parts(out)  # (B, Q, HW), (B, Q, HW, P)
+            b, q, _, h, w = out.nocs.shape
+            used = batch["views_used"].to(torch.int64).clamp(1, q)
+            valid = (torch.arange(q, device=used.device)[None] < used[:, None]).to(point_weights.dtype)
+            point_weights = point_weights * valid[..., None]
+            pivot, motion = aggregate_votes(out.pivot, out.motion, out.confidence,
+                                            point_weights.reshape(b, q, h, w))
+        # (stage 1's outputs carry no graph: only stage 2 learns here)
+        losses = self._occupancy_losses(out, point_weights, hard, pivot, motion, batch, used)
+        total = self.config.w_occupancy * sum(losses.values())
+        return {"loss": total, **losses}
+
+    def _occupancy_losses(self, out: Stage1Output, point_weights: torch.Tensor, hard: torch.Tensor,
+                          pivot: torch.Tensor, motion: torch.Tensor, batch: dict,
+                          view_counts: torch.Tensor) -> dict[str, torch.Tensor]:
+        """occ_canonical (and occ_posed) BCE of stage 2 on the union of the views' predicted
+        foreground points (B, Q, HW) with hard parts (B, Q, HW, P); view_counts (B,)."""
+        c = self.config
+        b, q, _, h, w = out.nocs.shape
+        losses = {}
+        hard_canonical = self.canonical_points(out, hard, pivot, motion)  # (B, Q, HW, 3)
+        features = out.features.flatten(-2).transpose(-1, -2).flatten(1, 2)  # (B, QHW, C)
+        flat_w = point_weights.flatten(1, 2)
+        views = torch.arange(q, device=flat_w.device).repeat_interleave(h * w)[None].expand(b, -1)
+        canonical_items = slice(0, b)
+        if c.posed_targets:
+            posed_items = slice(0, b)
+            if c.stage2_split and b > 1:
+                canonical_items, posed_items = slice(0, b // 2), slice(b // 2, b)
+            # network re-posing: the union, moved to the first view's articulation
+            first = part_motions(self.kinematics, joint_motions(self.kinematics, pivot[posed_items, 0],
+                                                                motion[posed_items, 0]))
+            posed = apply_part_motions(first[:, None], hard_canonical[posed_items], hard[posed_items])
+            grid = self.grid(posed.flatten(1, 2), flat_w[posed_items], features[posed_items],
+                             views[posed_items], view_counts[posed_items])
+            logits = self.occupancy_logits(grid, batch["occ_posed_points"][posed_items])
+            losses["occ_posed"] = L.occupancy_loss(logits, batch["occ_posed_labels"][posed_items])
+        grid = self.grid(hard_canonical[canonical_items].flatten(1, 2), flat_w[canonical_items],
+                         features[canonical_items], views[canonical_items], view_counts[canonical_items])
+        logits = self.occupancy_logits(grid, batch["occ_canonical_points"][canonical_items])
+        losses["occ_canonical"] = L.occupancy_loss(logits, batch["occ_canonical_labels"][canonical_items])
+        return losses
 
     def _canonical_frame_pivots(self, pivot: torch.Tensor, motion: torch.Tensor) -> torch.Tensor:
         """Per-view pivots (B, Q, J, 3) moved back by their parent part's motion (identity for
@@ -228,10 +285,16 @@ class StrobeNet(nn.Module):
                          out.features.flatten(-2).transpose(-1, -2)[keep], pivot, motion, joints)
 
     @torch.no_grad()
-    def occupancy_function(self, points: torch.Tensor, features: torch.Tensor):
+    def occupancy_function(self, points: torch.Tensor, features: torch.Tensor, views: torch.Tensor | None = None,
+                           num_views: int | None = None):
         """A callable ``queries (M, 3) -> probabilities (M,)`` for the cloud ``points`` (N, 3) with
-        ``features`` (N, C) (the grid is built and encoded once)."""
-        grid = self.grid(points[None], torch.ones_like(points[None, :, 0]), features[None])
+        ``features`` (N, C), from ``views`` (N,) of ``num_views`` input views (None: one view;
+        the grid is built and encoded once)."""
+        counts = None
+        if views is not None:
+            views = torch.as_tensor(views, dtype=torch.int64)[None]
+            counts = torch.tensor([num_views if num_views is not None else int(views.max()) + 1 if views.numel() else 1])
+        grid = self.grid(points[None], torch.ones_like(points[None, :, 0]), features[None], views, counts)
         scales = self.stage2.encode(grid)
 
         @torch.no_grad()

@@ -108,7 +108,8 @@ class Reconstruction:
         if model is None:
             raise ValueError("network re-posing needs the model (this reconstruction was loaded without it)")
         points = self.network_points(values)
-        probabilities = model.occupancy_function(points, self._features)
+        probabilities = model.occupancy_function(points, self._features, torch.from_numpy(self.point_views),
+                                                  len(self.images))
         config = model.config
         return occupancy_mesh(lambda q: probabilities(torch.from_numpy(q)).numpy(), config.grid_box,
                               resolution or config.mesh_resolution, config.mesh_threshold)
@@ -167,7 +168,7 @@ def reconstruct(model, views: Sequence[Mapping], *, mesh_resolution: int | None 
                                  k + 2))
     if len(points):
         model_cpu = model.cpu() if device.type != "cpu" else model
-        probabilities = model_cpu.occupancy_function(points, features)
+        probabilities = model_cpu.occupancy_function(points, features, inference.point_views.cpu(), len(views))
         mesh = occupancy_mesh(lambda q: probabilities(torch.from_numpy(q)).numpy(), config.category.canonical_volume,
                               mesh_resolution or config.mesh_resolution, config.mesh_threshold)
     else:

@@ -5,6 +5,8 @@ Run folder layout::
     OUT/run.json              profile, model config, data (root, config hash), schedule, seed
     OUT/stage1/               harness outputs: checkpoint.pt, config.json, losses.csv, losses.png
     OUT/end_to_end/           the same for the end-to-end stage (starts from stage 1's weights)
+    OUT/union/                the same for the union stage, when the profile has union_steps
+                              (stage 1 frozen; stage 2 on unions of 1..union_views views)
     OUT/model.pt              the final model (weights + config), what ``reconstruct`` loads
 
 Killed at any point, the same command with ``--resume`` continues: a finished stage is
@@ -27,7 +29,7 @@ from datagen.cli_common import parse_assignments, user_errors
 from strobenet.config import CategorySpec, Profile, load_strobenet_profile
 from training.loop import CHECKPOINT_NAME, TrainConfig, train
 
-STAGES = ("stage1", "end_to_end")
+STAGES = ("stage1", "end_to_end", "union")
 #: The paper's ablations (its Table 3) as StrobeNetConfig overrides.
 ABLATIONS = {"no-consistency": {"w_consistency": 0.0}, "no-local-features": {"local_features": False}}
 
@@ -82,7 +84,8 @@ def train_strobenet(data: str | Path, category: str, views: int, profile: str | 
         "data": {"root": str(Path(data).resolve()), "config_hash": dataset.config_hash,
                  "format_version": dataset.format_version, "category": category, "views": views,
                  "train_items": train_set.num_items},
-        "schedule": {"stage1": schedule.stage1, "end_to_end": schedule.end_to_end}, "seed": seed,
+        "schedule": {"stage1": schedule.stage1, "end_to_end": schedule.end_to_end, "union": schedule.union},
+        "seed": seed,
         "ablation": ablation,
         "statistics": {k: v.tolist() for k, v in stats.items()},
     }
@@ -92,7 +95,9 @@ def train_strobenet(data: str | Path, category: str, views: int, profile: str | 
         out.mkdir(parents=True, exist_ok=True)
         (out / "run.json").write_text(json.dumps(run, indent=2) + "\n")
     log(f"{train_set}; schedule: {schedule.stage1} stage-1 steps of {profile.stage_batch_size('stage1')} items, "
-        f"{schedule.end_to_end} end-to-end steps of {profile.stage_batch_size('end_to_end')}")
+        f"{schedule.end_to_end} end-to-end steps of {profile.stage_batch_size('end_to_end')}"
+        + (f", {schedule.union} union steps of {profile.stage_batch_size('union')} (1-{profile.union_views} views)"
+           if schedule.union else ""))
     began = time.perf_counter()
     held = train_set.preload(progress=progress and rank0)
     log(f"cached {train_set.num_items} training items at {config.image_size[1]}x{config.image_size[0]} "
@@ -103,10 +108,16 @@ def train_strobenet(data: str | Path, category: str, views: int, profile: str | 
     model.axis_prior.copy_(torch.from_numpy(stats["axis_prior"]))
     model.unit_scale.copy_(torch.from_numpy(stats["unit_scale"]))
     summary = TrainSummary(out / MODEL_NAME, {}, {}, {})
-    for stage, steps in zip(STAGES, (schedule.stage1, schedule.end_to_end), strict=True):
+    for stage, steps in zip(STAGES, (schedule.stage1, schedule.end_to_end, schedule.union), strict=True):
         if steps == 0:
             continue
-        model.set_stage(1 if stage == "stage1" else 2)
+        model.set_stage(STAGES.index(stage) + 1)
+        stage_set = train_set
+        if stage == "union":
+            stage_set = StrobeNetDataset(dataset, category, "train", profile.union_views, config.image_size,
+                                         profile.occupancy_points or None, mode=profile.mode, seed=seed,
+                                         random_view_count=True)
+            stage_set.share_instances(train_set)  # already read, at the same size
         folder = out / stage
         ckpt = folder / CHECKPOINT_NAME
         # (the end-to-end stage starts from the weights stage 1 left in ``model``: trained in
@@ -116,13 +127,14 @@ def train_strobenet(data: str | Path, category: str, views: int, profile: str | 
                           num_workers=num_workers, seed=seed, device=device, grad_clip=profile.grad_clip,
                           lr_schedule=profile.lr_schedule)
         log(f"{stage}: {steps} steps -> {folder}")
-        result = train(model, train_set, cfg, folder, resume=ckpt.exists(), progress=progress,
+        result = train(model, stage_set, cfg, folder, resume=ckpt.exists(), progress=progress,
                        run_config={"strobenet_stage": stage, **run})
         summary.steps[stage] = result.steps
         summary.seconds[stage] = round(result.seconds, 1)
         summary.last_losses[stage] = result.last_losses
         log(f"{stage}: done in {result.seconds:.0f} s; last losses "
             + ", ".join(f"{k} {v:.4f}" for k, v in sorted(result.last_losses.items())))
+    model.set_stage(2)
     if rank0:
         model.cpu()
         if profile.calibrate_items:

@@ -17,7 +17,8 @@ def test_smoke_run_writes_stages_model_and_config(smoke_run):
     run = json.loads((smoke_run / "run.json").read_text())
     assert run["profile"]["name"] == "smoke" and run["data"]["category"] == "laptop" and run["seed"] == 0
     profile = load_strobenet_profile("smoke")
-    assert run["schedule"] == {"stage1": profile.stage1_steps, "end_to_end": profile.end_to_end_steps}
+    assert run["schedule"] == {"stage1": profile.stage1_steps, "end_to_end": profile.end_to_end_steps, "union": 0}
+    assert not (smoke_run / "union").exists()
     assert load_checkpoint(smoke_run / "end_to_end" / "checkpoint.pt")["step"] == profile.end_to_end_steps
     model = load_model(smoke_run)
     assert model.config.category.name == "laptop" and model.config.image_size == (24, 32)
@@ -79,7 +80,31 @@ def test_set_overrides_profile_fields_and_records_them(tiny_dataset, tmp_path):
                                        "--set", "end_to_end_steps=1", "--set", "model.voxel_offsets=true"])
     assert result.exit_code == 0, result.output
     run = json.loads((tmp_path / "run" / "run.json").read_text())
-    assert run["schedule"] == {"stage1": 2, "end_to_end": 1} and run["model"]["voxel_offsets"] is True
+    assert run["schedule"] == {"stage1": 2, "end_to_end": 1, "union": 0} and run["model"]["voxel_offsets"] is True
     assert run["profile_overrides"] == {"stage1_steps": 2, "end_to_end_steps": 1, "model.voxel_offsets": True}
     bad = CliRunner().invoke(main, [*base, "--out", str(tmp_path / "bad"), "--set", "bogus=1"])
     assert bad.exit_code == 2 and "unknown field 'bogus'" in bad.output
+
+
+def test_a_union_stage_trains_stage_two_alone_on_unions_of_varied_size(tiny_dataset, tmp_path):
+    """union_steps adds a third stage after end to end: stage 1 does not move, stage 2 does, and
+    the run records it; the union's grid channel is the views' support."""
+    args = ["train", "--data", str(tiny_dataset), "--category", "laptop", "--profile", "smoke", "--no-progress",
+            "--set", "stage1_steps=2", "--set", "end_to_end_steps=1", "--set", "union_steps=3",
+            "--set", "union_views=4", "--set", "model.union_occupancy=support", "--out", str(tmp_path / "run")]
+    result = CliRunner().invoke(main, args)
+    assert result.exit_code == 0, result.output
+    run = json.loads((tmp_path / "run" / "run.json").read_text())
+    assert run["schedule"] == {"stage1": 2, "end_to_end": 1, "union": 3}
+    assert run["model"]["union_occupancy"] == "support"
+    assert load_checkpoint(tmp_path / "run" / "union" / "checkpoint.pt")["step"] == 3
+    before = load_checkpoint(tmp_path / "run" / "end_to_end" / "checkpoint.pt")["model"]
+    after = load_checkpoint(tmp_path / "run" / "model.pt")["model"]
+    stage1 = [k for k in before if k.startswith("stage1.")]
+    stage2 = [k for k in before if k.startswith("stage2.") and before[k].is_floating_point()]
+    assert stage1 and all(torch.equal(before[k], after[k]) for k in stage1)
+    assert any(not torch.equal(before[k], after[k]) for k in stage2)
+    model = load_model(tmp_path / "run")
+    assert model.config.union_occupancy == "support" and model.stage == 2
+    bad = CliRunner().invoke(main, [*args[:-1], str(tmp_path / "bad"), "--set", "union_views=0"])
+    assert bad.exit_code == 2 and "union_views" in bad.output

@@ -63,3 +63,13 @@ def test_category_statistics(tiny_dataset, laptop_spec):
     stats = category_statistics(open_dataset(tiny_dataset), laptop_spec)
     np.testing.assert_allclose(stats["axis_prior"], [[-1.0, 0.0, 0.0]], atol=1e-4)  # the laptop hinge
     np.testing.assert_allclose(stats["unit_scale"], [np.pi / 180], rtol=1e-6)  # degrees -> radians
+
+
+def test_random_view_counts_are_fixed_per_item_and_cover_one_to_q(tiny_dataset):
+    data = StrobeNetDataset(tiny_dataset, "laptop", "train", 3, (24, 32), occupancy_points=16, random_view_count=True)
+    used = [int(data[i]["views_used"]) for i in range(len(data))[:60]]
+    assert set(used) == {1, 2, 3}
+    assert used == [int(data[i]["views_used"]) for i in range(len(data))[:60]]
+    assert data[0]["rgb"].shape[0] == 3  # every item still carries Q views
+    plain = StrobeNetDataset(tiny_dataset, "laptop", "train", 3, (24, 32), occupancy_points=16)
+    assert {int(plain[i]["views_used"]) for i in range(10)} == {3}

@@ -1,4 +1,5 @@
 import numpy as np
+import pytest
 import torch
 
 from strobenet.ifnet import IFNet, to_grid_coords, voxelize
@@ -83,3 +84,21 @@ def test_ifnet_takes_the_offset_channels_when_configured(laptop_spec):
     assert net.input_channels == 1 + config.feature_channels + 3
     grid = torch.rand(2, net.input_channels, 8, 8, 8)
     assert net(grid, torch.rand(2, 5, 3)).shape == (2, 5)
+
+
+def test_support_is_the_share_of_views_with_a_point_in_the_voxel():
+    # voxel 0 holds points of views 0 and 1 (two of view 1), voxel 7 one point of view 2 only;
+    # three input views, and a fourth one without points for the second item
+    points = torch.tensor([[[0.1, 0.1, 0.1], [0.2, 0.1, 0.1], [0.1, 0.2, 0.2], [0.9, 0.9, 0.9]]]).repeat(2, 1, 1)
+    views = torch.tensor([[0, 1, 1, 2]]).repeat(2, 1)
+    weights = torch.ones(2, 4)
+    grid = voxelize(points, weights, None, ((0, 0, 0), (1, 1, 1)), 2, views=views, view_counts=torch.tensor([3, 4]))
+    assert grid.shape == (2, 1, 2, 2, 2)
+    np.testing.assert_allclose(grid[:, 0, 0, 0, 0].numpy(), [2 / 3, 2 / 4])
+    np.testing.assert_allclose(grid[:, 0, 1, 1, 1].numpy(), [1 / 3, 1 / 4])
+    assert float(grid[:, 0].sum()) == pytest.approx(3 / 3 + 3 / 4)  # every other voxel is empty
+    weights[0, 0] = 0.0  # view 0's point is not a point: voxel 0 is seen by view 1 alone
+    grid = voxelize(points, weights, None, ((0, 0, 0), (1, 1, 1)), 2, views=views, view_counts=torch.tensor([3, 4]))
+    assert float(grid[0, 0, 0, 0, 0]) == pytest.approx(1 / 3)
+    binary = voxelize(points, torch.ones(2, 4), None, ((0, 0, 0), (1, 1, 1)), 2)
+    assert float(binary[0, 0, 0, 0, 0]) == 1.0 and float(binary[0, 0].sum()) == 2.0

@@ -54,8 +54,44 @@ def test_stage_one_freezes_and_skips_stage_two(laptop_spec, batch):
     assert not any(p.requires_grad for p in model.stage2.parameters())
     model.set_stage(2)
     assert all(p.requires_grad for p in model.stage2.parameters())
-    with pytest.raises(ValueError, match="stage must be 1 or 2"):
-        model.set_stage(3)
+    with pytest.raises(ValueError, match="stage must be 1, 2 or 3"):
+        model.set_stage(4)
+
+
+def test_the_union_stage_trains_stage_two_alone_on_each_items_views(laptop_spec, batch):
+    """Stage 3: only occupancy losses, gradients reach stage 2 only, stage 1 runs in eval mode, and
+    each item's union holds its first ``views_used`` views (fewer views, another loss)."""
+    torch.manual_seed(0)
+    model = StrobeNet(tiny_config(laptop_spec, union_occupancy="support"))
+    model.set_stage(3)
+    model.train()
+    assert not model.stage1.training and model.stage2.training
+    assert not any(p.requires_grad for p in model.stage1.parameters())
+    losses = model({**batch, "views_used": torch.full((len(batch["rgb"]),), 2)})
+    assert set(losses) == {"loss", "occ_canonical", "occ_posed"}
+    losses["loss"].backward()
+    assert all(p.grad is None for p in model.stage1.parameters())
+    assert all(p.grad is not None and p.grad.abs().sum() > 0 for p in model.stage2.parameters())
+    one = model({**batch, "views_used": torch.ones(len(batch["rgb"]), dtype=torch.int64)})
+    assert not torch.isclose(one["loss"], losses["loss"])
+    model.set_stage(2)
+    assert model.stage1.training and all(p.requires_grad for p in model.parameters())
+
+
+def test_support_occupancy_counts_the_views_at_inference(laptop_spec, tiny_dataset):
+    """With the support channel, the same union read as from 1 or from 4 views gives other
+    probabilities; the binary grid does not depend on the view count."""
+    data = StrobeNetDataset(tiny_dataset, "laptop", "test", 2, (24, 32), occupancy_points=None, deterministic=True)
+    rgb = torch.from_numpy(data[0]["rgb"])
+    queries = torch.rand(64, 3) - 0.5
+    for union, differs in (("support", True), ("binary", False)):
+        torch.manual_seed(0)
+        model = StrobeNet(tiny_config(laptop_spec, union_occupancy=union)).eval()
+        inference = model.infer(rgb)
+        args = (inference.points, inference.point_features, inference.point_views)
+        two = model.occupancy_function(*args, num_views=2)(queries)
+        four = model.occupancy_function(*args, num_views=4)(queries)
+        assert (not torch.allclose(two, four)) is differs, union
 
 
 def test_ablations_change_the_loss_and_the_grid(laptop_spec, batch):
