@@ -24,7 +24,7 @@ from training.loop import CHECKPOINT_NAME, load_checkpoint, save_checkpoint
 MODEL_FORMAT = "strobenet-model-1"
 MODEL_NAME = "model.pt"
 #: Stage folders of a run, latest first (where a run folder's weights are looked for).
-STAGE_FOLDERS = ("end_to_end", "stage1")
+STAGE_FOLDERS = ("union", "end_to_end", "stage1")
 
 __all__ = ["load_model", "save_model", "resolve_checkpoint", "Reconstruction", "StrobeNet", "MODEL_NAME"]
 

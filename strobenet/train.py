@@ -47,11 +47,14 @@ class TrainSummary:
 def train_strobenet(data: str | Path, category: str, views: int, profile: str | Profile, out: str | Path, *,
                     resume: bool = False, progress: bool = True, device: str = "auto", num_workers: int = 0,
                     seed: int | None = None, ablation: str | None = None, overrides: dict | None = None,
-                    log=print) -> TrainSummary:
+                    init_from: str | Path | None = None, log=print) -> TrainSummary:
     """Train a StrobeNet for ``category`` on dataset ``data`` with ``views`` views per item.
 
     ablation: None, or one of :data:`ABLATIONS` (the paper's "without consistency loss" and
-    "without local features" variants)."""
+    "without local features" variants). init_from: a trained model (``model.pt`` or its run
+    folder) whose weights the run starts from instead of random ones (its network sizes must be
+    the profile's); with ``stage1_steps=0 end_to_end_steps=0 union_steps=N`` it adds a union
+    stage to a trained model."""
     from datagen.reader import open_dataset
     from strobenet.api import MODEL_NAME, save_model
     from strobenet.data import StrobeNetDataset, category_statistics
@@ -107,6 +110,11 @@ def train_strobenet(data: str | Path, category: str, views: int, profile: str | 
     model = StrobeNet(config)
     model.axis_prior.copy_(torch.from_numpy(stats["axis_prior"]))
     model.unit_scale.copy_(torch.from_numpy(stats["unit_scale"]))
+    if init_from is not None:
+        start_weights(model, init_from, run)
+        if rank0:
+            (out / "run.json").write_text(json.dumps(run, indent=2) + "\n")
+        log(f"starting from the weights of {run['init_from']['path']}")
     summary = TrainSummary(out / MODEL_NAME, {}, {}, {})
     for stage, steps in zip(STAGES, (schedule.stage1, schedule.end_to_end, schedule.union), strict=True):
         if steps == 0:
@@ -155,6 +163,29 @@ def train_strobenet(data: str | Path, category: str, views: int, profile: str | 
     return summary
 
 
+def start_weights(model, init_from: str | Path, run: dict) -> None:
+    """Load the weights of the trained model ``init_from`` into ``model`` and record where they
+    came from (path and sha256) in ``run``; a model of other sizes is refused naming the tensor."""
+    import hashlib
+
+    from strobenet.api import resolve_checkpoint
+    from training.loop import load_checkpoint
+
+    path = resolve_checkpoint(init_from)
+    state = load_checkpoint(path, map_location="cpu")
+    weights = state.get("model") if isinstance(state, dict) else None
+    if not isinstance(weights, dict):
+        raise ValueError(f"{path}: not a StrobeNet model (no 'model' weights)")
+    own = model.state_dict()
+    for name, tensor in own.items():
+        if name not in weights or tuple(weights[name].shape) != tuple(tensor.shape):
+            found = tuple(weights[name].shape) if name in weights else "missing"
+            raise ValueError(f"{path}: --init-from weights do not fit this profile's network: {name} is {found}, "
+                             f"expected {tuple(tensor.shape)}")
+    model.load_state_dict(weights)
+    run["init_from"] = {"path": str(path.resolve()), "sha256": hashlib.sha256(path.read_bytes()).hexdigest()}
+
+
 # ------------------------------------------------------------------------ command
 @click.command("train")
 @click.option("--data", required=True, type=click.Path(file_okay=False, path_type=Path),
@@ -173,10 +204,12 @@ def train_strobenet(data: str | Path, category: str, views: int, profile: str | 
               help="Train one of the paper's ablations instead of the full model.")
 @click.option("--set", "options", multiple=True, metavar="FIELD=VALUE",
               help="Override a profile field (repeatable): batch_size=4, model.grid_resolution=48 (JSON values).")
+@click.option("--init-from", type=click.Path(exists=True, path_type=Path), default=None,
+              help="Start from this trained model's weights (model.pt or a run folder) instead of random ones.")
 @click.option("--progress/--no-progress", default=True, show_default=True)
 @user_errors
 def train_command(data, category, views, profile, out, resume, device, num_workers, seed, ablation, options,
-                  progress):
+                  init_from, progress):
     """Train StrobeNet on a rendered dataset: stage 1 alone, then end to end.
 
     Writes OUT/model.pt (what `strobenet reconstruct` loads), per-stage checkpoints, loss CSVs
@@ -188,6 +221,8 @@ def train_command(data, category, views, profile, out, resume, device, num_worke
       strobenet train --data data --category oven --profile smoke --out runs/smoke
       strobenet train --data data --category laptop --profile cpu --out runs/laptop --resume
       strobenet train --data data --category laptop --profile cpu --ablation no-local-features --out runs/nolf
+      strobenet train --data data --category laptop --profile cpu --init-from runs/laptop --out runs/union \\
+          --set stage1_steps=0 --set end_to_end_steps=0 --set union_steps=400   # a union stage on top
       torchrun --nproc-per-node 2 -m strobenet.train --data data --category laptop --profile cpu --out runs/l2
       torchrun --nproc-per-node 8 -m strobenet.train --data data --category laptop --profile paper \\
           --set batch_size=8 --out runs/paper   # the batch is global: 1 item per process
@@ -195,7 +230,7 @@ def train_command(data, category, views, profile, out, resume, device, num_worke
     overrides = parse_assignments(options, "--set")
     summary = train_strobenet(data, category, views, profile, out, resume=resume, progress=progress,
                               device=device, num_workers=num_workers, seed=seed, ablation=ablation,
-                              overrides=overrides, log=lambda s: click.echo(s, err=True))
+                              overrides=overrides, init_from=init_from, log=lambda s: click.echo(s, err=True))
     if int(os.environ.get("RANK", "0")) == 0:
         click.echo(f"model: {summary.model}")
 

@@ -86,19 +86,22 @@ def test_set_overrides_profile_fields_and_records_them(tiny_dataset, tmp_path):
     assert bad.exit_code == 2 and "unknown field 'bogus'" in bad.output
 
 
-def test_a_union_stage_trains_stage_two_alone_on_unions_of_varied_size(tiny_dataset, tmp_path):
-    """union_steps adds a third stage after end to end: stage 1 does not move, stage 2 does, and
-    the run records it; the union's grid channel is the views' support."""
+def test_a_union_stage_on_top_of_a_trained_model(smoke_run, tiny_dataset, tmp_path):
+    """--init-from a trained run and only union steps: stage 1 keeps the trained weights, stage 2
+    moves, the run records the schedule and where its weights came from; the union's grid
+    channel is the views' support. A model of other sizes is refused naming the tensor."""
     args = ["train", "--data", str(tiny_dataset), "--category", "laptop", "--profile", "smoke", "--no-progress",
-            "--set", "stage1_steps=2", "--set", "end_to_end_steps=1", "--set", "union_steps=3",
-            "--set", "union_views=4", "--set", "model.union_occupancy=support", "--out", str(tmp_path / "run")]
-    result = CliRunner().invoke(main, args)
+            "--init-from", str(smoke_run), "--set", "stage1_steps=0", "--set", "end_to_end_steps=0",
+            "--set", "union_steps=3", "--set", "union_views=4", "--set", "model.union_occupancy=support"]
+    result = CliRunner().invoke(main, [*args, "--out", str(tmp_path / "run")])
     assert result.exit_code == 0, result.output
     run = json.loads((tmp_path / "run" / "run.json").read_text())
-    assert run["schedule"] == {"stage1": 2, "end_to_end": 1, "union": 3}
+    assert run["schedule"] == {"stage1": 0, "end_to_end": 0, "union": 3}
     assert run["model"]["union_occupancy"] == "support"
+    assert run["init_from"]["path"] == str((smoke_run / "model.pt").resolve()) and len(run["init_from"]["sha256"]) == 64
     assert load_checkpoint(tmp_path / "run" / "union" / "checkpoint.pt")["step"] == 3
-    before = load_checkpoint(tmp_path / "run" / "end_to_end" / "checkpoint.pt")["model"]
+    assert not (tmp_path / "run" / "stage1").exists()
+    before = load_checkpoint(smoke_run / "model.pt")["model"]
     after = load_checkpoint(tmp_path / "run" / "model.pt")["model"]
     stage1 = [k for k in before if k.startswith("stage1.")]
     stage2 = [k for k in before if k.startswith("stage2.") and before[k].is_floating_point()]
@@ -106,5 +109,7 @@ def test_a_union_stage_trains_stage_two_alone_on_unions_of_varied_size(tiny_data
     assert any(not torch.equal(before[k], after[k]) for k in stage2)
     model = load_model(tmp_path / "run")
     assert model.config.union_occupancy == "support" and model.stage == 2
-    bad = CliRunner().invoke(main, [*args[:-1], str(tmp_path / "bad"), "--set", "union_views=0"])
+    bad = CliRunner().invoke(main, [*args, "--out", str(tmp_path / "bad"), "--set", "union_views=0"])
     assert bad.exit_code == 2 and "union_views" in bad.output
+    other = CliRunner().invoke(main, [*args, "--out", str(tmp_path / "other"), "--set", "model.feature_channels=2"])
+    assert other.exit_code == 2 and "--init-from weights do not fit" in other.output, other.output
