@@ -25,9 +25,10 @@ class FixedOccupancy:
         return self
 
     def infer(self, rgb):
-        return types.SimpleNamespace(points=torch.full((5, 3), 0.5), point_features=torch.zeros(5, 1))
+        return types.SimpleNamespace(points=torch.full((5, 3), 0.5), point_features=torch.zeros(5, 1),
+                                     point_views=torch.zeros(5, dtype=torch.int64))
 
-    def occupancy_function(self, points, features):
+    def occupancy_function(self, points, features, views=None, num_views=None):
         return self.field
 
 
