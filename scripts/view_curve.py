@@ -24,7 +24,7 @@ import numpy as np
 
 
 @click.command(context_settings={"help_option_names": ["-h", "--help"]})
-@click.option("--model", "models", required=True, multiple=True, type=click.Path(exists=True),
+@click.option("--model", "models", required=True, multiple=True,
               help="A strobenet run folder or model.pt (repeatable); NAME=PATH names its row.")
 @click.option("--data", required=True, type=click.Path(exists=True, file_okay=False))
 @click.option("--category", default="laptop", show_default=True)
@@ -50,7 +50,9 @@ def main(models, data, category, view_counts, samples, profile, options, out):
     overrides = parse_assignments(options, "--set")
     results = {}
     for spec in models:
-        name, _, path = spec.rpartition("=") if "=" in spec else (Path(spec).name, "", spec)
+        name, _, path = spec.partition("=") if "=" in spec else (Path(spec).name, "", spec)
+        if not Path(path).exists():
+            raise click.BadParameter(f"{path} does not exist", param_hint="--model")
         method = StrobeNetAdapter()
         method.model = load_model(path)
         if overrides:
@@ -62,8 +64,9 @@ def main(models, data, category, view_counts, samples, profile, options, out):
             rows = evaluate_category(method, dataset, category, "canonical", q, bench, seed=0)
             cd = [r.cd for r in rows if r.cd is not None]
             iou = [r.iou for r in rows]
-            results[name][q] = {"cd_x1000": 1000 * float(np.mean(cd)) if cd else None,
-                                "iou_pct": 100 * float(np.mean(iou)), "samples": len(rows),
+            # (SampleResult holds the reported scales already: CD-L2 x1000, IoU in %)
+            results[name][q] = {"cd_x1000": float(np.mean(cd)) if cd else None,
+                                "iou_pct": float(np.mean(iou)), "samples": len(rows),
                                 "failed": sum(r.failed for r in rows),
                                 "per_sample": [[r.instance, r.pose, r.cd, r.iou] for r in rows],
                                 "seconds": round(time.perf_counter() - began, 1)}
