@@ -213,8 +213,10 @@ def reconstruct_files(checkpoint: str | Path, images: Sequence[str | Path], out:
 
 @click.command("reconstruct")
 @click.argument("images", nargs=-1, required=True, type=click.Path(dir_okay=False, path_type=Path))
-@click.option("--checkpoint", required=True, type=click.Path(path_type=Path),
+@click.option("--checkpoint", default=None, type=click.Path(path_type=Path),
               help="model.pt of `strobenet train` (or its run folder).")
+@click.option("--model", "published", default=None, metavar="NAME",
+              help="A published model instead of --checkpoint: models/index.toml (e.g. laptop).")
 @click.option("--out", required=True, type=click.Path(file_okay=False, path_type=Path), help="Output folder.")
 @click.option("--articulation", "articulations", multiple=True, metavar="JOINT=VALUE[,JOINT=VALUE]",
               help="Also write the object re-posed to these joint values (category convention, e.g. "
@@ -227,7 +229,8 @@ def reconstruct_files(checkpoint: str | Path, images: Sequence[str | Path], out:
               help="Marching-cubes samples per axis [default: the model's].")
 @click.option("--sheet/--no-sheet", default=True, show_default=True, help="Write sheet.png.")
 @user_errors
-def reconstruct_command(images, checkpoint, out, articulations, masks, category, mesh_resolution, sheet):
+def reconstruct_command(images, checkpoint, published, out, articulations, masks, category, mesh_resolution,
+                         sheet):
     """Reconstruct an articulated object from one or more unposed photos.
 
     Photos of any size and format (centre-cropped to the model's aspect and resized), each
@@ -237,11 +240,18 @@ def reconstruct_command(images, checkpoint, out, articulations, masks, category,
 
     \b
     Examples:
+      strobenet reconstruct --model laptop view1.png view2.jpg --out rec   # the published laptop model
       strobenet reconstruct --checkpoint runs/laptop/model.pt view1.png view2.jpg --out rec
       strobenet reconstruct --checkpoint runs/laptop view1.png --out rec --articulation lid=45deg \\
           --articulation lid=150deg
       strobenet reconstruct --checkpoint runs/laptop/model.pt a.png b.png --mask a_mask.png --mask b_mask.png --out rec
     """
+    if (checkpoint is None) == (published is None):
+        raise click.UsageError("give exactly one of --checkpoint and --model")
+    if published is not None:
+        from strobenet.published import published_model
+
+        checkpoint = published_model(published)
     summary = reconstruct_files(checkpoint, images, out, articulations=articulations, masks=masks, category=category,
                                 mesh_resolution=mesh_resolution, sheet=sheet)
     m = summary["mesh"]

@@ -1,0 +1,78 @@
+"""The published models under models/: every entry is present, small, intact and loads; `strobenet
+reconstruct --model laptop` reconstructs rendered test images of the laptop category with no training."""
+
+import shutil
+from pathlib import Path
+
+import pytest
+import trimesh
+import yourdfpy
+from click.testing import CliRunner
+from PIL import Image
+
+from benchmark.ground_truth import canonical_mesh
+from benchmark.metrics.chamfer import chamfer_distance
+from datagen.config import OccupancyConfig, RenderConfig
+from datagen.reader import open_dataset
+from datagen.render.job import run
+from strobenet.api import load_model
+from strobenet.cli import main
+from strobenet.published import MODELS_DIR, published_model, published_models, sha256_of
+
+
+def test_every_published_model_is_present_small_intact_and_of_its_category():
+    entries = published_models()
+    assert "laptop" in entries
+    for name, entry in entries.items():
+        path = published_model(name)
+        assert path.stat().st_size < 5_000_000, f"{path} is over 5 MB"
+        assert sha256_of(path) == entry["sha256"]
+        assert load_model(path).config.category.name == entry["category"]
+        assert (MODELS_DIR / entry["card"]).is_file()
+
+
+def test_an_edited_or_unknown_model_is_refused(tmp_path):
+    shutil.copytree(MODELS_DIR, tmp_path / "models")
+    path = tmp_path / "models" / published_models()["laptop"]["file"]
+    path.write_bytes(path.read_bytes()[:-1])
+    with pytest.raises(ValueError, match="has sha256 .* the index records"):
+        published_model("laptop", tmp_path / "models")
+    with pytest.raises(ValueError, match="Unknown published model 'sofa'. Valid values are: laptop"):
+        published_model("sofa")
+
+
+@pytest.fixture(scope="module")
+def laptop_photos(tmp_path_factory):
+    """Two views of a test laptop at the published model's size (a fresh procedural instance)."""
+    folder = tmp_path_factory.mktemp("laptop_photos")
+    config = RenderConfig(categories=("laptop",), poses=1, views=2, train_instances=0, test_instances=1,
+                          width=96, height=72, occupancy=OccupancyConfig(near=200, uniform=100, surface=50))
+    run(config, folder / "data", workers=1, progress=False)
+    dataset = open_dataset(folder / "data")
+    record = dataset.instance(*dataset.instances("laptop", "test")[0])
+    paths = []
+    for v in range(2):
+        Image.fromarray(record.view(0, v, ("rgb",))["rgb"]).save(folder / f"view{v}.png")
+        paths.append(str(folder / f"view{v}.png"))
+    return paths
+
+
+def test_reconstruct_with_the_published_laptop_model(laptop_photos, tmp_path):
+    out = tmp_path / "rec"
+    result = CliRunner().invoke(main, ["reconstruct", "--model", "laptop", *laptop_photos, "--out", str(out),
+                                       "--no-sheet"])
+    assert result.exit_code == 0, result.output
+    mesh = trimesh.load(out / "mesh_canonical.obj", force="mesh")
+    assert len(mesh.faces) > 100
+    # the shape follows the photographed laptop: CD-L2 x1000 against its true canonical shape well
+    # below a wrong-scale or wrong-frame mesh (the model's 2-view test mean is 0.59, the mean shape ~1.4)
+    dataset = open_dataset(Path(laptop_photos[0]).parent / "data")
+    truth = canonical_mesh(dataset.instance(*dataset.instances("laptop", "test")[0]))
+    points = trimesh.sample.sample_surface(mesh, 20000, seed=0)[0], trimesh.sample.sample_surface(truth, 20000, seed=0)[0]
+    cd = 1000 * chamfer_distance(*points).l2
+    assert cd < 3.0, cd
+    robot = yourdfpy.URDF.load(str(out / "urdf" / "laptop.urdf"))
+    assert robot.joint_names == ["lid"]
+    both = CliRunner().invoke(main, ["reconstruct", "--model", "laptop", "--checkpoint", "x", *laptop_photos,
+                                     "--out", str(tmp_path / "r2")])
+    assert both.exit_code == 2 and "exactly one of --checkpoint and --model" in both.output
