@@ -7,10 +7,11 @@ file is refused before it is loaded.
 
 from __future__ import annotations
 
-import hashlib
 from pathlib import Path
 
 import tomllib
+
+from datagen.verify import sha256_of
 
 #: Where the published models live (the repository's ``models/`` folder).
 MODELS_DIR = Path(__file__).resolve().parents[1] / "models"
@@ -29,14 +30,6 @@ def published_models(root: Path = MODELS_DIR) -> dict[str, dict]:
         if missing:
             raise ValueError(f"{index}: [{name}] lacks {', '.join(missing)}")
     return entries
-
-
-def sha256_of(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
 
 
 def published_model(name: str, root: Path = MODELS_DIR) -> Path:
