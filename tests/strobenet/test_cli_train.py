@@ -113,3 +113,15 @@ def test_a_union_stage_on_top_of_a_trained_model(smoke_run, tiny_dataset, tmp_pa
     assert bad.exit_code == 2 and "union_views" in bad.output
     other = CliRunner().invoke(main, [*args, "--out", str(tmp_path / "other"), "--set", "model.feature_channels=2"])
     assert other.exit_code == 2 and "--init-from weights do not fit" in other.output, other.output
+
+
+def test_one_command_trains_all_three_stages(tiny_dataset, tmp_path):
+    result = CliRunner().invoke(main, ["train", "--data", str(tiny_dataset), "--category", "laptop", "--profile",
+                                       "smoke", "--no-progress", "--out", str(tmp_path / "run"),
+                                       "--set", "union_steps=2", "--set", "union_views=3"])
+    assert result.exit_code == 0, result.output
+    for stage, steps in (("stage1", 10), ("end_to_end", 3), ("union", 2)):
+        assert load_checkpoint(tmp_path / "run" / stage / "checkpoint.pt")["step"] == steps
+    union = load_checkpoint(tmp_path / "run" / "union" / "checkpoint.pt")["model"]
+    final = load_checkpoint(tmp_path / "run" / "model.pt")["model"]
+    assert all(torch.equal(union[k], final[k]) for k in union)
