@@ -16,11 +16,12 @@ missing=()
 for p in "${APT_PACKAGES[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
 done
-if [ "${#missing[@]}" -gt 0 ]; then
-  SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO="sudo"
+apt_install() {
+  local SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO="sudo"
   $SUDO apt-get update -qq
-  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq "${missing[@]}"
-fi
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq "$@"
+}
+[ "${#missing[@]}" -eq 0 ] || apt_install "${missing[@]}"
 
 PYTHON="${PYTHON:-python3}"
 version="$("$PYTHON" -c 'import platform, sys; print(f"{sys.version_info[0]}.{sys.version_info[1]} {platform.machine()}")')"
@@ -28,6 +29,10 @@ if [ "$version" != "3.11 x86_64" ]; then
   echo "setup: requirements.lock is for CPython 3.11 on x86_64, got $version from $PYTHON;" \
        "set PYTHON to a python3.11, or install unlocked with 'pip install -e .[dev]'" >&2
   exit 2
+fi
+# Debian's own python3 ships venv's pip bootstrap (ensurepip) in a separate package.
+if [ ! -x .venv/bin/python ] && ! "$PYTHON" -c "import ensurepip" 2>/dev/null; then
+  apt_install python3-venv
 fi
 [ -x .venv/bin/python ] || "$PYTHON" -m venv .venv
 PIP=(.venv/bin/python -m pip)

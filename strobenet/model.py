@@ -293,7 +293,7 @@ class StrobeNet(nn.Module):
         counts = None
         if views is not None:
             views = torch.as_tensor(views, dtype=torch.int64)[None]
-            counts = torch.tensor([num_views if num_views is not None else int(views.max()) + 1 if views.numel() else 1])
+            counts = torch.tensor([num_views if num_views is not None else int(views.max()) + 1])
         grid = self.grid(points[None], torch.ones_like(points[None, :, 0]), features[None], views, counts)
         scales = self.stage2.encode(grid)
 

@@ -92,6 +92,8 @@ def train_strobenet(data: str | Path, category: str, views: int, profile: str | 
         "ablation": ablation,
         "statistics": {k: v.tolist() for k, v in stats.items()},
     }
+    if init_from is not None:
+        run["init_from"] = start_weights_record(init_from)
     if not rank0:  # under torchrun only rank 0 talks (and writes)
         log = lambda line: None  # noqa: E731
     if rank0:
@@ -111,9 +113,7 @@ def train_strobenet(data: str | Path, category: str, views: int, profile: str | 
     model.axis_prior.copy_(torch.from_numpy(stats["axis_prior"]))
     model.unit_scale.copy_(torch.from_numpy(stats["unit_scale"]))
     if init_from is not None:
-        start_weights(model, init_from, run)
-        if rank0:
-            (out / "run.json").write_text(json.dumps(run, indent=2) + "\n")
+        load_start_weights(model, Path(run["init_from"]["path"]))
         log(f"starting from the weights of {run['init_from']['path']}")
     summary = TrainSummary(out / MODEL_NAME, {}, {}, {})
     for stage, steps in zip(STAGES, (schedule.stage1, schedule.end_to_end, schedule.union), strict=True):
@@ -163,27 +163,30 @@ def train_strobenet(data: str | Path, category: str, views: int, profile: str | 
     return summary
 
 
-def start_weights(model, init_from: str | Path, run: dict) -> None:
-    """Load the weights of the trained model ``init_from`` into ``model`` and record where they
-    came from (path and sha256) in ``run``; a model of other sizes is refused naming the tensor."""
-    import hashlib
-
+def start_weights_record(init_from: str | Path) -> dict:
+    """Where ``--init-from`` weights come from: the resolved checkpoint path and its sha256."""
+    from datagen.verify import sha256_of
     from strobenet.api import resolve_checkpoint
+
+    path = resolve_checkpoint(init_from).resolve()
+    return {"path": str(path), "sha256": sha256_of(path)}
+
+
+def load_start_weights(model, path: Path) -> None:
+    """Load the weights of the trained model at ``path`` into ``model``; a model of other sizes is
+    refused naming the tensor."""
     from training.loop import load_checkpoint
 
-    path = resolve_checkpoint(init_from)
     state = load_checkpoint(path, map_location="cpu")
     weights = state.get("model") if isinstance(state, dict) else None
     if not isinstance(weights, dict):
         raise ValueError(f"{path}: not a StrobeNet model (no 'model' weights)")
-    own = model.state_dict()
-    for name, tensor in own.items():
+    for name, tensor in model.state_dict().items():
         if name not in weights or tuple(weights[name].shape) != tuple(tensor.shape):
             found = tuple(weights[name].shape) if name in weights else "missing"
             raise ValueError(f"{path}: --init-from weights do not fit this profile's network: {name} is {found}, "
                              f"expected {tuple(tensor.shape)}")
     model.load_state_dict(weights)
-    run["init_from"] = {"path": str(path.resolve()), "sha256": hashlib.sha256(path.read_bytes()).hexdigest()}
 
 
 # ------------------------------------------------------------------------ command

@@ -80,15 +80,12 @@ def _attributes(out) -> dict:
     return found
 
 
-def _assert_same_dataset(out, manifest, reference, exact_files: bool = True) -> None:
-    """Array for array (and attribute for attribute) the local run's dataset; with
-    ``exact_files`` also byte for byte (the manifest's sizes and sha256)."""
+def _assert_same_dataset(out, manifest, reference) -> None:
+    """Array for array and attribute for attribute the local run's dataset (and the same manifest
+    but for file sizes and sha256: the HDF5 layout may differ)."""
     ref_out, ref_manifest, ref_arrays = reference
-    if exact_files:
-        assert manifest == ref_manifest, "same config, shard files and sha256 as the local run"
-    else:
-        assert _without_file_bytes(manifest) == _without_file_bytes(ref_manifest)
-        assert _attributes(out) == _attributes(ref_out)
+    assert _without_file_bytes(manifest) == _without_file_bytes(ref_manifest)
+    assert _attributes(out) == _attributes(ref_out)
     arrays = dataset_arrays(out)
     assert arrays.keys() == ref_arrays.keys() and len(arrays) > 20
     for key, value in ref_arrays.items():
@@ -105,7 +102,7 @@ def test_ray_run_equals_a_local_workers_run(reference, tmp_path):
     assert len(result.rendered) == 3 and result.timings["render"] > 0
     # What the README promises: the same arrays and attributes as the local run. The HDF5 bytes
     # may differ in layout (seen once in a full-suite run under load, 2026-12-21), as after a crash below.
-    _assert_same_dataset(tmp_path / "data", result.manifest, reference, exact_files=False)
+    _assert_same_dataset(tmp_path / "data", result.manifest, reference)
 
 
 @needs_ray
@@ -126,7 +123,7 @@ def test_a_task_that_crashes_is_retried_and_the_dataset_complete(ray_cluster, re
     assert report.ok, report.summary()
     # After a crash the retried shard holds the same arrays and attributes, but in about one run
     # of ten (under load) its HDF5 file came out 2-3 bytes longer: layout, not data (cause not found).
-    _assert_same_dataset(out, result.manifest, reference, exact_files=False)
+    _assert_same_dataset(out, result.manifest, reference)
 
 
 @needs_ray
