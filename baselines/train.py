@@ -31,7 +31,9 @@ class OccNetProfile:
     """A training profile (``manifests/profiles/occnet/<name>.toml``).
 
     image_size: (height, width) pixels the views are resized to. batch_size: items per step.
-    steps: optimiser steps. lr: Adam learning rate; betas: Adam betas. points: occupancy
+    steps: optimiser steps. lr: Adam learning rate; betas: Adam betas; lr_schedule: constant
+    (OccNet's) or cosine (from lr down to lr * lr_final_fraction at the last step, as
+    StrobeNet's profiles; ``training.loop``). points: occupancy
     points per item drawn from the stored samples (OccNet: 2048). mode: "stroboscope" (each
     view another articulation, the paper's setting) or "same_pose". mesh_resolution: grid
     points along the longest side of the reconstruction volume. query_batch: points per
@@ -47,6 +49,8 @@ class OccNetProfile:
     steps: int = 300_000
     lr: float = 1e-4
     betas: tuple[float, float] = (0.9, 0.999)
+    lr_schedule: str = "constant"
+    lr_final_fraction: float = 0.05
     points: int = 2048
     mode: str = "stroboscope"
     mesh_resolution: int = 128
@@ -66,6 +70,12 @@ class OccNetProfile:
         object.__setattr__(self, "betas", tuple(float(v) for v in self.betas))
         if self.mode not in ("stroboscope", "same_pose"):
             raise ValueError(f"Unknown mode {self.mode!r}. Valid values are: stroboscope, same_pose")
+        from training.loop import LR_SCHEDULES
+
+        if self.lr_schedule not in LR_SCHEDULES:
+            raise ValueError(f"Unknown lr_schedule {self.lr_schedule!r}. Valid values are: {', '.join(LR_SCHEDULES)}")
+        if not 0 < self.lr_final_fraction <= 1:
+            raise ValueError(f"profile field lr_final_fraction must be in (0, 1], got {self.lr_final_fraction}")
         for name in ("batch_size", "steps", "points", "query_batch", "log_every", "checkpoint_every"):
             if getattr(self, name) < 1:
                 raise ValueError(f"profile field {name} must be >= 1, got {getattr(self, name)}")
@@ -180,6 +190,7 @@ def train_occnet(run: OccNetRun, out: str | Path, *, resume: bool = False, progr
     model = OccNet(model_config, pretrained=run.pretrained)
     repeats = math.ceil(profile.steps * profile.batch_size / len(items)) + 1
     config = TrainConfig(steps=profile.steps, batch_size=profile.batch_size, lr=profile.lr, betas=profile.betas,
+                         lr_schedule=profile.lr_schedule, lr_final_fraction=profile.lr_final_fraction,
                          log_every=profile.log_every, checkpoint_every=profile.checkpoint_every,
                          num_workers=profile.num_workers, seed=profile.seed, device=profile.device)
     result = train(model, ResampledItems(items, repeats), config, out, resume=resume, progress=progress,

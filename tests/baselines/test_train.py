@@ -2,6 +2,7 @@
 
 import csv
 import json
+import re
 
 import pytest
 from click.testing import CliRunner
@@ -73,8 +74,33 @@ def test_the_shipped_profiles_load():
     profiles = {name: OccNetProfile.load(name) for name in ("smoke", "cpu", "paper")}
     assert profiles["paper"].points == 2048 and profiles["paper"].batch_size == 64
     assert profiles["paper"].mesh_resolution == 128 and profiles["paper"].image_size == (240, 320)
-    assert profiles["cpu"].points == 2048 and profiles["cpu"].lr == 1e-4
+    assert profiles["cpu"].points == 2048 and profiles["paper"].lr == 1e-4  # OccNet's
+    assert profiles["paper"].lr_schedule == "constant" and profiles["cpu"].lr_schedule == "cosine"
     assert all(p.mode == "stroboscope" for p in profiles.values())
+
+
+def test_a_cosine_profile_trains_with_the_cosine_rate_and_records_it(tiny_laptops, tmp_path):
+    from dataclasses import replace
+
+    from baselines.train import OccNetRun, train_occnet
+    from training.loop import TrainConfig
+
+    profile = replace(OccNetProfile.load("smoke"), steps=4, lr=1e-3, lr_schedule="cosine", lr_final_fraction=0.1)
+    result = train_occnet(OccNetRun("occnet-c", str(tiny_laptops), "laptop", 2, "smoke"), tmp_path / "run",
+                          progress=False, profile=profile)
+    state = load_checkpoint(result.checkpoint)
+    assert state["config"]["train"]["lr_schedule"] == "cosine" and state["config"]["profile"]["lr_schedule"] == "cosine"
+    expected = TrainConfig(steps=4, lr=1e-3, lr_schedule="cosine", lr_final_fraction=0.1).lr_at(3)
+    assert expected == pytest.approx(1e-4) and state["optimizer"]["param_groups"][0]["lr"] == pytest.approx(expected)
+
+
+@pytest.mark.parametrize("field, value, message", [
+    ("lr_schedule", "linear", "Unknown lr_schedule 'linear'. Valid values are: constant, cosine"),
+    ("lr_final_fraction", 0.0, "lr_final_fraction must be in (0, 1], got 0.0"),
+])
+def test_a_bad_schedule_is_refused(field, value, message):
+    with pytest.raises(ValueError, match=re.escape(message)):
+        OccNetProfile(**{field: value})
 
 
 def test_a_profile_with_an_unknown_field_is_refused(tmp_path, monkeypatch):
