@@ -181,7 +181,9 @@ def _options_option(ctx, param, values):
               help="Score the fits on this dataset's test split (e.g. rendered with `datagen render --source`); "
                    "same category, parts, joints and image size as the training data.")
 @click.option("--ablation", default=None, help="A paper ablation the method supports (see `benchmark list`).")
-@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True,
+              help="The fit's seed (weights, batches, training draws); the data and the evaluation's "
+                   "samples stay the same for every seed, and the leaderboard shows mean ± std over seeds.")
 @click.option("--set", "options", multiple=True, metavar="FIELD=VALUE", callback=_options_option,
               help="Override a field of the method's config (repeatable).")
 @click.option("--reports", type=click.Path(file_okay=False, path_type=Path), default=Path("reports"),
@@ -412,7 +414,9 @@ def report_command(path):
               help="Dataset folder; without it the profile's dataset is rendered (and reused).")
 @click.option("--eval-data", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Score every fit on this dataset's test split (e.g. real assets, `datagen render --source`).")
-@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True,
+              help="The fit's seed (weights, batches, training draws); the data and the evaluation's "
+                   "samples stay the same for every seed, and the leaderboard shows mean ± std over seeds.")
 @click.option("--reports", type=click.Path(file_okay=False, path_type=Path), default=Path("reports"), show_default=True)
 @click.option("--runs", type=click.Path(file_okay=False, path_type=Path), default=Path("runs/benchmark"),
               show_default=True)

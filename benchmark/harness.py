@@ -62,6 +62,9 @@ FIT_RECORD = "fit.json"
 #: Wall seconds a fit has spent so far, over every attempt (see FitClock).
 FIT_CLOCK = "fit_clock.json"
 FIT_LOCK = "fit.lock"
+#: Seeds the evaluation (which test samples when a profile caps them, which views, which metric
+#: points): one value for every run, so the fits of several seeds are scored on the same inputs.
+EVAL_SEED = 0
 
 
 class FitBusyError(OSError):
@@ -141,7 +144,10 @@ class RunConfig:
     profile: benchmark profile name; data: dataset folder (None: render the profile's);
     eval_data: the dataset whose test split is scored (None: that of ``data``);
     data_cache / runs_dir / reports_dir: folders for rendered data, fits, reports;
-    seed: global seed (>= 0); ablation: a paper ablation the method supports, or None;
+    seed: the fit's seed (>= 0: weights, batches, training views and points); the dataset (the
+    profile's ``[data]`` seed, 0 by default) and the evaluation's test samples, views and points
+    (:data:`EVAL_SEED`) do not depend on it, so runs of several seeds differ by their fit alone
+    and the leaderboard can put them side by side; ablation: a paper ablation the method supports, or None;
     method_options: overrides of the method's config fields; verify: full ``datagen verify``;
     gallery: write reconstruction PNGs; workers: datagen render processes;
     train_processes: processes a fit trains in (torchrun, PyTorch DDP) where the method can;
@@ -268,9 +274,11 @@ def verify_full(dataset: Dataset) -> None:
         raise DatasetError(f"{report.summary()}: {shown}")
 
 
-def render_profile_dataset(profile: Profile, categories: list[str], seed: int, cache: Path, workers: int,
+def render_profile_dataset(profile: Profile, categories: list[str], cache: Path, workers: int,
                            log: Callable[[str], None]) -> Path:
-    """Render (or reuse) the profile's dataset of ``categories`` under ``cache``; returns its folder."""
+    """Render (or reuse) the profile's dataset of ``categories`` under ``cache`` (seeded by the
+    profile's ``[data]`` seed, 0 when it has none: every fit seed trains on the same data); returns
+    its folder."""
     from datagen.categories import category_names
     from datagen.config import RenderConfig
     from datagen.render.job import run
@@ -279,7 +287,7 @@ def render_profile_dataset(profile: Profile, categories: list[str], seed: int, c
     unknown = [c for c in categories if c not in valid]
     if unknown:
         raise ValueError(f"Unknown category {', '.join(map(repr, unknown))}. Valid values are: {', '.join(valid)}")
-    fields = {**profile.data, "categories": list(categories), "seed": seed}
+    fields = {"seed": 0, **profile.data, "categories": list(categories)}
     try:
         config = RenderConfig.from_dict(fields)
     except (TypeError, ValueError) as error:
@@ -396,7 +404,7 @@ def run_benchmark(config: RunConfig, log: Callable[[str], None] = print) -> RunO
         from datagen.categories import category_names
 
         categories = resolve_categories(config.categories, category_names(), "datagen")
-        dataset = open_dataset(render_profile_dataset(profile, categories, config.seed, config.data_cache,
+        dataset = open_dataset(render_profile_dataset(profile, categories, config.data_cache,
                                                       config.workers, log))
     check_shards(dataset, categories)
     if config.verify:
@@ -491,7 +499,7 @@ def run_benchmark(config: RunConfig, log: Callable[[str], None] = print) -> RunO
             on_prediction = _gallery_writer(config, run_id, category, scored, config.setting) if config.gallery \
                 else None
             samples += evaluate_category(methods[category], scored, category, config.setting, q, profile,
-                                         config.seed, log, on_prediction)
+                                         EVAL_SEED, log, on_prediction)
         per_category, means = summarize(samples)
         report.update(status="complete", categories=per_category, means=means,
                       wall_time_s={"train": train_seconds, "eval": time.perf_counter() - start},

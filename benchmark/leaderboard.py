@@ -1,7 +1,10 @@
 """``reports/leaderboard.json``: the best run per key, and its Markdown tables and HTML page.
 
 Key: (method, ablation, setting, train views, eval views, profile, dataset manifest checksum,
-categories, and the checksum of the dataset scored when it is another one: ``--eval-data``). Best: highest mean IoU, then lowest mean CD, then the newest, among the runs of the
+categories, fit seed, and the checksum of the dataset scored when it is another one: ``--eval-data``).
+Every seed keeps its own entry; the tables and ``compare-paper`` show the mean over the seeds of
+a key (:func:`combine_seeds`) with the std over seeds beside the per-sample std, so a lucky seed
+is never picked. Best: highest mean IoU, then lowest mean CD, then the newest, among the runs of the
 method's current config: a newer run with another config (an edited training profile, say)
 replaces the entry whatever its scores, so the board shows methods as they are configured now
 (older runs stay in ``runs/``). Two runs that finish
@@ -67,7 +70,7 @@ def entry_from_report(report: dict, report_path: Path, board_dir: Path) -> dict:
         "method": report["method"]["name"], "ablation": report["method"]["ablation"], "setting": report["setting"],
         "train_views": report["train_views"], "eval_views": report["eval_views"],
         "profile": report["profile"]["name"], "dataset": report["dataset"]["manifest_sha256"][:12],
-        "categories": sorted(report["categories"]), "run_id": report["run_id"],
+        "categories": sorted(report["categories"]), "seed": report.get("seed", 0), "run_id": report["run_id"],
         "config_hash": report["method"]["config_hash"], "report": relative,
         "date": report["date"], "code_version": report["code_version"], "means": dict(report["means"]),
         "per_category": per_category, "wall_time_s": dict(report["wall_time_s"]),
@@ -100,9 +103,10 @@ def scored_dataset(entry: dict) -> str | None:
     return None if scored is None else scored["dataset"]
 
 
-def entry_key(entry: dict) -> tuple:
-    return tuple(tuple(entry[k]) if isinstance(entry[k], list) else entry[k] for k in KEY_FIELDS) + \
-        (scored_dataset(entry),)
+def entry_key(entry: dict, seed: bool = True) -> tuple:
+    """The leaderboard key of ``entry`` (with its seed, or without: the key its seeds share)."""
+    key = tuple(tuple(entry[k]) if isinstance(entry[k], list) else entry[k] for k in KEY_FIELDS)
+    return key + ((entry.get("seed", 0),) if seed else ()) + (scored_dataset(entry),)
 
 
 def is_better(new: dict, old: dict) -> bool:
@@ -206,6 +210,64 @@ def _sort_key(entry: dict) -> tuple:
             _method_rank(entry), entry["train_views"] or 0)
 
 
+# ------------------------------------------------------------------ seeds
+def _mean_tree(values: list):
+    """The element-wise mean of equally shaped JSON trees of numbers (dicts, None); a leaf that
+    is None in any tree is None; strings (joint types, units) are taken from the first tree."""
+    first = values[0]
+    if isinstance(first, dict):
+        return {k: _mean_tree([v.get(k) if isinstance(v, dict) else None for v in values]) for k in first}
+    if isinstance(first, str) or isinstance(first, bool):
+        return first
+    if any(not isinstance(v, (int, float)) or isinstance(v, bool) for v in values):
+        return None
+    return sum(values) / len(values)
+
+
+def _std(values: list) -> float | None:
+    """The sample std (n - 1) of ``values``; None if one is missing or there are fewer than 2."""
+    if len(values) < 2 or any(v is None for v in values):
+        return None
+    mean = sum(values) / len(values)
+    return (sum((v - mean) ** 2 for v in values) / (len(values) - 1)) ** 0.5
+
+
+def combine_seeds(entries: list[dict]) -> list[dict]:
+    """One entry per key without the seed: the newest entry, with the means, wall times and
+    per-category values of the seeds of its config (an older config's seeds are not averaged in)
+    averaged, and ``seeds`` (sorted),
+    ``by_seed`` (seed -> entry), ``seed_std`` (std over seeds of the mean CD and IoU; None for
+    one seed) and per category ``cd_seed_std`` / ``iou_seed_std``. Per-sample stds (``cd_std``,
+    ``iou_std``) are the seeds' mean; ``n`` and ``failures`` the seeds' sum."""
+    grouped: dict[tuple, list[dict]] = {}
+    for entry in entries:
+        grouped.setdefault(entry_key(entry, seed=False), []).append(entry)
+    out = []
+    for members in grouped.values():
+        newest = max(members, key=lambda e: e["date"])
+        members = sorted((e for e in members if e.get("config_hash") == newest.get("config_hash")),
+                         key=lambda e: e.get("seed", 0))
+        combined = dict(newest)  # run_id, report, date, code version: the newest seed's (by_seed has them all)
+        combined["means"] = _mean_tree([e["means"] for e in members])
+        combined["wall_time_s"] = _mean_tree([e["wall_time_s"] for e in members])
+        combined["seeds"] = [e.get("seed", 0) for e in members]
+        combined["by_seed"] = {e.get("seed", 0): e for e in members}
+        combined["seed_std"] = {m: _std([e["means"][m] for e in members]) for m in ("cd", "iou")}
+        combined["per_category"] = {}
+        for name in newest["per_category"]:
+            stats = [e["per_category"].get(name) for e in members]
+            if any(s is None for s in stats):
+                continue
+            merged = dict(stats[0]) if len(stats) == 1 else _mean_tree(stats)
+            merged["n"] = sum(s["n"] for s in stats)
+            merged["failures"] = sum(s["failures"] for s in stats)
+            merged["cd_seed_std"] = _std([s["cd"] for s in stats])
+            merged["iou_seed_std"] = _std([s["iou"] for s in stats])
+            combined["per_category"][name] = merged
+        out.append(combined)
+    return out
+
+
 # ------------------------------------------------------------------ tables
 def _fmt(mean, std=None, digits: int = 2) -> str:
     if mean is None:
@@ -291,7 +353,7 @@ def paper_table(entries: list[dict], setting: str) -> tuple[list[str], list[list
         return None
     categories = ordered_categories(chosen)
     header = ["Views", "Method"] + [f"{c} {m}" for c in categories for m in ("CD", "IoU")] + \
-        ["mean CD", "mean IoU", "n (failed)"]
+        ["mean CD", "mean IoU", "seeds", "n (failed)"]
     rows = []
     for e in sorted(chosen, key=lambda e: (e["eval_views"], _method_rank(e))):
         cells = [str(e["eval_views"]), _label(e)]
@@ -301,9 +363,16 @@ def paper_table(entries: list[dict], setting: str) -> tuple[list[str], list[list
                       else ["-", "-"])
         n = sum(s["n"] for s in e["per_category"].values())
         failed = sum(s["failures"] for s in e["per_category"].values())
-        cells += [_fmt(e["means"]["cd"]), _fmt(e["means"]["iou"]), f"{n} ({failed})"]
+        seed_std = e.get("seed_std") or {}
+        cells += [_fmt(e["means"]["cd"], seed_std.get("cd")), _fmt(e["means"]["iou"], seed_std.get("iou")),
+                  _seeds(e), f"{n} ({failed})"]
         rows.append(cells)
     return header, rows
+
+
+def _seeds(entry: dict) -> str:
+    """The fit seeds behind an entry's numbers, e.g. "0, 1, 2"."""
+    return ", ".join(str(seed) for seed in entry.get("seeds", [entry.get("seed", 0)]))
 
 
 def ablation_table(entries: list[dict]) -> tuple[list[str], list[list[str]]] | None:
@@ -315,7 +384,8 @@ def ablation_table(entries: list[dict]) -> tuple[list[str], list[list[str]]] | N
     chosen = [e for e in entries if e["setting"] == "canonical"
               and (e["method"], e["train_views"], e["eval_views"]) in wanted]
     categories = ordered_categories(chosen)
-    header = ["Views", "Variant"] + [f"{c} {m}" for c in categories for m in ("CD", "IoU")] + ["mean CD", "mean IoU"]
+    header = ["Views", "Variant"] + [f"{c} {m}" for c in categories for m in ("CD", "IoU")] + \
+        ["mean CD", "mean IoU", "seeds"]
     rows = []
     for e in sorted(chosen, key=lambda e: (e["eval_views"], e["method"], e["ablation"] or "")):
         full = f"{e['method']} (full)" + (f" {STALE_MARK}" if e.get("stale") else "")
@@ -323,7 +393,9 @@ def ablation_table(entries: list[dict]) -> tuple[list[str], list[list[str]]] | N
         for c in categories:
             s = e["per_category"].get(c)
             cells += [_fmt(s["cd"], s["cd_std"]), _fmt(s["iou"], s["iou_std"])] if s else ["-", "-"]
-        cells += [_fmt(e["means"]["cd"]), _fmt(e["means"]["iou"])]
+        seed_std = e.get("seed_std") or {}
+        cells += [_fmt(e["means"]["cd"], seed_std.get("cd")), _fmt(e["means"]["iou"], seed_std.get("iou")),
+                  _seeds(e)]
         rows.append(cells)
     return header, rows
 
@@ -425,7 +497,9 @@ def tables(entries: list[dict]) -> list[tuple[str, tuple[list[str], list[list[st
     return [(title, table) for title, table in made if table is not None]
 
 
-UNITS_LINE = ("CD = Chamfer-L2 x1000 (NOCS units²), IoU in %, mean ± std over test samples; failed samples "
+UNITS_LINE = ("CD = Chamfer-L2 x1000 (NOCS units²), IoU in %, mean ± std over test samples (per category; "
+              "the mean columns: mean over the fit seeds listed, ± std over those seeds where there are several, "
+              "each seed scored on the same samples); failed samples "
               "score IoU 0 and the run's worst CD. Absolute CD is not comparable with the paper's; ratios are. "
               "Joints: axis ° = angle between the axis lines (sign-agnostic), pivot = distance between the axis "
               "lines (NOCS units), state = error of the first view's joint value from the category's zero "
@@ -440,7 +514,7 @@ def markdown(board: dict, current: dict | None = None) -> str:
         return "No runs on the leaderboard yet (run `benchmark run`).\n"
     out = []
     for (profile, dataset, scored), entries in groups(board).items():
-        entries = mark_stale(entries, current)
+        entries = combine_seeds(mark_stale(entries, current))
         out.append(f"## {group_title(profile, dataset, scored, entries)}\n")
         for title, (header, rows) in tables(entries):
             out.append(f"### {title}\n")
@@ -582,7 +656,7 @@ def write_html(board: dict, out_dir: Path, current: dict | None = None) -> Path:
     for index, ((profile, dataset, scored), entries) in enumerate(groups(board).items()):
         title = html.escape(group_title(profile, dataset, scored, entries))
         parts.append("<h2>" + _code_spans(title) + "</h2>")
-        entries = mark_stale(entries, current)
+        entries = combine_seeds(mark_stale(entries, current))
         for title, (header, rows) in tables(entries):
             parts.append(f"<h3>{html.escape(title)}</h3>" + _html_table(header, rows))
         if any(e["stale"] for e in entries):
@@ -606,4 +680,5 @@ def write_html(board: dict, out_dir: Path, current: dict | None = None) -> Path:
     return page
 
 
-__all__ = ["ReportError", "read_leaderboard", "update_leaderboard", "rebuild_leaderboard", "markdown", "write_html"]
+__all__ = ["ReportError", "read_leaderboard", "update_leaderboard", "rebuild_leaderboard", "combine_seeds", "markdown",
+           "write_html"]

@@ -13,7 +13,14 @@ those categories, and the table says so.
 
 from __future__ import annotations
 
-from benchmark.leaderboard import STALE_LINE, STALE_MARK, group_title, groups, mark_stale
+from benchmark.leaderboard import (
+    STALE_LINE,
+    STALE_MARK,
+    combine_seeds,
+    group_title,
+    groups,
+    mark_stale,
+)
 
 # (setting, method, ablation, views) -> category -> (CD, IoU %); the paper's CD unit is unknown.
 PAPER: dict[tuple[str, str, str | None, int], dict[str, tuple[float, float]]] = {
@@ -79,6 +86,29 @@ def _ratio(a, b) -> float | None:
     return a[0] / b[0], a[1] / b[1]
 
 
+def seed_check(first: dict | None, second: dict | None, ours: tuple | None) -> str:
+    """Whether our ratio's side of 1 (CD and IoU) holds for every fit seed: each seed of ``first``
+    against the same seed of ``second`` (or its only seed, e.g. a seed-free floor); "1 seed" when
+    there is nothing to check, "no (seed S: CD)" naming the first seed that crosses."""
+    if not ours or first is None or second is None:
+        return "-"
+    theirs = second.get("by_seed") or {}
+    pairs = [(seed, entry, theirs.get(seed) or (next(iter(theirs.values())) if len(theirs) == 1 else None))
+             for seed, entry in sorted((first.get("by_seed") or {}).items())]
+    pairs = [(seed, a, b) for seed, a, b in pairs if b is not None]
+    if len(pairs) < 2:
+        return "1 seed" if pairs else "-"
+    for seed, a, b in pairs:
+        ratio = _ratio(_means(a), _means(b))
+        if ratio is None:
+            return f"- (seed {seed} has no value)"
+        crossed = [name for name, mine, whole in zip(("CD", "IoU"), ratio, ours, strict=True)
+                   if (mine < 1) != (whole < 1)]
+        if crossed:
+            return f"no (seed {seed}: {', '.join(crossed)})"
+    return f"yes ({len(pairs)} seeds)"
+
+
 def comparisons() -> list[tuple[str, str, tuple, tuple, int]]:
     """(title, setting, numerator (method, ablation, views), denominator, views) of every paper ratio."""
     rows = []
@@ -112,10 +142,11 @@ def compare_paper(board: dict, current: dict | None = None) -> str:
     ratios involving an entry of another config than ``current`` (see
     :func:`benchmark.leaderboard.current_configs`) are marked."""
     out = ["Ratios CD(a)/CD(b) and IoU(a)/IoU(b); CD < 1 and IoU > 1 mean a is better. "
-           "'agree' = same side of 1 as the paper (for CD and IoU). Absolute CD is not comparable.", ""]
+           "'agree' = same side of 1 as the paper (for CD and IoU); 'every seed' = our ratio is on the same "
+           "side of 1 for each fit seed (seed against seed). Absolute CD is not comparable.", ""]
     board_groups = groups(board) or {("-", "-", None): []}
     for (profile, dataset, scored), entries in board_groups.items():
-        entries, stale = mark_stale(entries, current), False
+        entries, stale = combine_seeds(mark_stale(entries, current)), False
         categories = sorted({c for e in entries for c in e["categories"]})
         covered = [c for c in categories if c in PAPER_CATEGORIES]
         scope = "the paper's mean column" if set(covered) == set(PAPER_CATEGORIES) else \
@@ -126,8 +157,8 @@ def compare_paper(board: dict, current: dict | None = None) -> str:
             out.append("Fits scored on another dataset than they were trained on: not comparable with the paper's "
                        "in-distribution numbers, nor with the in-distribution section; ratios only within this one.\n")
         out.append("| Comparison | Setting | Views | paper CD ratio | our CD ratio | paper IoU ratio | "
-                   "our IoU ratio | agree |")
-        out.append("|---|---|---|---|---|---|---|---|")
+                   "our IoU ratio | agree | every seed |")
+        out.append("|---|---|---|---|---|---|---|---|---|")
         for title, setting, (m1, a1, v1), (m2, a2, v2), views in comparisons():
             paper = _ratio(paper_value(setting, m1, a1, v1, covered), paper_value(setting, m2, a2, v2, covered))
             first, second = _entry(entries, setting, m1, a1, v1), _entry(entries, setting, m2, a2, v2)
@@ -140,14 +171,15 @@ def compare_paper(board: dict, current: dict | None = None) -> str:
                     agree += f" {STALE_MARK}"
                     stale = True
             out.append(f"| {title} | {setting} | {views} | {_cell(paper and paper[0])} | {_cell(ours and ours[0])} | "
-                       f"{_cell(paper and paper[1])} | {_cell(ours and ours[1])} | {agree} |")
+                       f"{_cell(paper and paper[1])} | {_cell(ours and ours[1])} | {agree} | "
+                       f"{seed_check(first, second, ours)} |")
         floor = [e for e in entries if e["method"] == "mean-shape"]
         if floor and any(e["method"] != "mean-shape" for e in entries):
             out.append("\nAgainst the mean-shape floor (no paper counterpart; every method must be below 1 in CD "
                        "and above 1 in IoU):\n")
             out.append("| Method | Setting | train views | eval views | CD / mean-shape | IoU / mean-shape | "
-                       "axis error / mean-shape | state error / mean-shape | part CD / mean-shape |")
-            out.append("|---|---|---|---|---|---|---|---|---|")
+                       "every seed | axis error / mean-shape | state error / mean-shape | part CD / mean-shape |")
+            out.append("|---|---|---|---|---|---|---|---|---|---|")
             for e in entries:
                 if e["method"] == "mean-shape":
                     continue
@@ -158,7 +190,8 @@ def compare_paper(board: dict, current: dict | None = None) -> str:
                 if e["stale"]:
                     label, stale = f"{label} {STALE_MARK}", True
                 out.append(f"| {label} | {e['setting']} | {e['train_views'] or '-'} | {e['eval_views']} | "
-                           f"{_cell(r and r[0])} | {_cell(r and r[1])} | {' | '.join(joints)} |")
+                           f"{_cell(r and r[0])} | {_cell(r and r[1])} | {seed_check(e, base, r)} | "
+                           f"{' | '.join(joints)} |")
         if stale:
             out.append("\n" + STALE_LINE)
         out.append("")

@@ -206,6 +206,16 @@ def test_without_data_the_profile_dataset_is_rendered_once(tmp_path):
                            log=lines.append)
     assert not any("rendering" in line for line in lines)
     assert first.reports[0][2]["dataset"] == second.reports[0][2]["dataset"]
+    # another fit seed trains on the same data and is scored on the same samples, views and points
+    third = run_benchmark(config(tmp_path, None, categories=("laptop",), data_cache=tmp_path / "cache", seed=1),
+                          log=lines.append)
+    assert not any("rendering" in line for line in lines) and len(list((tmp_path / "cache").iterdir())) == 1
+    one, other = first.reports[0][2], third.reports[0][2]
+    assert (one["seed"], other["seed"]) == (0, 1) and one["dataset"] == other["dataset"]
+    assert [(s["view_poses"], s["view_indices"]) for s in one["samples"]] == \
+        [(s["view_poses"], s["view_indices"]) for s in other["samples"]]
+    # the mean shape's occupancy does not depend on the seed: with the same metric points, the same IoU
+    assert [s["iou"] for s in one["samples"]] == [s["iou"] for s in other["samples"]]
     with pytest.raises(ValueError, match="Unknown category 'sofa'. Valid values are: all, "):
         run_benchmark(config(tmp_path, None, categories=("sofa",), data_cache=tmp_path / "cache"), log=lines.append)
 

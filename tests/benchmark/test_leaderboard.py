@@ -18,7 +18,7 @@ from benchmark.report import ReportError
 
 def make_report(method="strobenet", views=2, iou=50.0, cd=1.0, setting="canonical", ablation=None,
                 categories=("laptop",), date="2026-01-01T00:00:00Z", train_views="same", run_id="r",
-                config_hash="0" * 16, joints="none", eval_dataset=None):
+                config_hash="0" * 16, joints="none", eval_dataset=None, seed=0):
     """A minimal complete run report; joints: "none" (a report before schema 1.3), None (the method
     predicts no joints or parts) or (axis °, pivot, state °, part CD) for every category's lid."""
     stat = {"n": 5, "failures": 0}
@@ -30,6 +30,7 @@ def make_report(method="strobenet", views=2, iou=50.0, cd=1.0, setting="canonica
         "categories": {c: {"cd": {"mean": cd, "std": 0.1, **stat}, "cd_l1": {"mean": cd / 10, "std": 0.0, **stat},
                            "iou": {"mean": iou, "std": 2.0, **stat}} for c in categories},
         "means": {"cd": cd, "cd_l1": cd / 10, "iou": iou}, "wall_time_s": {"train": 1.0, "eval": 2.0},
+        "seed": seed,
     }
     if joints != "none":
         def mean(value):
@@ -135,11 +136,57 @@ def _board(tmp_path):
     return read_leaderboard(path)
 
 
+def _seeded_board(tmp_path):
+    path = tmp_path / "leaderboard.json"
+    for seed, (iou, cd) in enumerate(((60.0, 0.8), (62.0, 0.9), (64.0, 1.0))):
+        update_leaderboard(path, make_report("strobenet", 2, iou, cd, seed=seed, run_id=f"s{seed}"),
+                           tmp_path / f"s{seed}.json")
+    for seed, (iou, cd) in enumerate(((50.0, 1.0), (55.0, 1.0), (61.0, 0.85))):
+        update_leaderboard(path, make_report("occnet-c", 2, iou, cd, seed=seed, run_id=f"c{seed}"),
+                           tmp_path / f"c{seed}.json")
+    update_leaderboard(path, make_report("mean-shape", 1, 30.0, 2.0, train_views=None), tmp_path / "m.json")
+    return read_leaderboard(path)
+
+
+def test_every_seed_keeps_its_entry_and_the_tables_show_the_mean_and_std_over_seeds(tmp_path):
+    board = _seeded_board(tmp_path)
+    assert sorted((e["method"], e["seed"]) for e in board["entries"]) == \
+        [("mean-shape", 0), ("occnet-c", 0), ("occnet-c", 1), ("occnet-c", 2),
+         ("strobenet", 0), ("strobenet", 1), ("strobenet", 2)]  # no seed is dropped for a better one
+    text = markdown(board)
+    # per category: the seeds' mean ± the per-sample std; mean columns: ± the std over seeds
+    assert "| 2 | strobenet | 0.90 ± 0.10 | 62.00 ± 2.00 | 0.90 ± 0.10 | 62.00 ± 2.00 | 0, 1, 2 | 15 (0) |" in text
+    assert "| 2 | occnet-c | 0.95 ± 0.10 | 55.33 ± 2.00 | 0.95 ± 0.09 | 55.33 ± 5.51 | 0, 1, 2 | 15 (0) |" in text
+    assert "| 1 | mean-shape | 2.00 ± 0.10 | 30.00 ± 2.00 | 2.00 | 30.00 | 0 | 5 (0) |" in text
+
+
+def test_compare_paper_says_whether_a_ratio_holds_for_every_seed(tmp_path):
+    from benchmark.paper import compare_paper
+
+    ratios = compare_paper(_seeded_board(tmp_path))
+    # mean over seeds 0.90 / 0.95 and 62 / 55.33; seed 2 alone has StrobeNet's CD above OccNet-C's (1.0 / 0.85)
+    assert "| StrobeNet / OccNet-C | canonical | 2 | 0.713 | 0.947 | 1.115 | 1.120 | yes | no (seed 2: CD) |" in ratios
+    # against the seed-free floor every StrobeNet seed is better in both
+    assert "| strobenet | canonical | 2 | 2 | 0.450 | 2.067 | yes (3 seeds) |" in ratios
+
+
+def test_seeds_of_an_older_config_are_not_averaged_with_the_new_one(tmp_path):
+    from benchmark.leaderboard import combine_seeds
+
+    path = tmp_path / "leaderboard.json"
+    for seed in (0, 1):
+        update_leaderboard(path, make_report(iou=40.0 + seed, seed=seed), tmp_path / f"old{seed}.json")
+    update_leaderboard(path, make_report(iou=70.0, seed=0, config_hash="1" * 16, date="2026-02-01T00:00:00Z"),
+                       tmp_path / "new.json")
+    (combined,) = combine_seeds(read_leaderboard(path)["entries"])
+    assert combined["seeds"] == [0] and combined["means"]["iou"] == 70.0 and combined["seed_std"]["iou"] is None
+
+
 def test_markdown_tables_follow_the_paper(tmp_path):
     text = markdown(_board(tmp_path))
     assert "### Table 1: articulation-canonicalised shape" in text
-    assert "| Views | Method | laptop CD | laptop IoU | mean CD | mean IoU | n (failed) |" in text
-    assert "| 1 | mean-shape | 5.00 ± 0.10 | 20.00 ± 2.00 | 5.00 | 20.00 | 5 (0) |" in text
+    assert "| Views | Method | laptop CD | laptop IoU | mean CD | mean IoU | seeds | n (failed) |" in text
+    assert "| 1 | mean-shape | 5.00 ± 0.10 | 20.00 ± 2.00 | 5.00 | 20.00 | 0 | 5 (0) |" in text
     assert "### Table 2: shape in the input (first view's) articulation" in text
     assert "| 2 | strobenet (no-consistency) |" in text and "| 2 | strobenet (full) |" in text
     assert "| strobenet | canonical | 2 | 0.77 / 64.90 | 0.70 / 66.00 |" in text
@@ -251,8 +298,8 @@ def test_joint_and_part_metrics_are_tabled_with_the_floor_and_absent_ones_said_s
     from benchmark.paper import compare_paper
 
     ratios = compare_paper(read_leaderboard(path))
-    assert "| strobenet | canonical | 2 | 2 | 0.400 | 2.000 | 0.361 | 0.375 | 0.500 |" in ratios
-    assert "| occnet-c | canonical | 2 | 2 | 0.500 | 1.667 | - | - | - |" in ratios
+    assert "| strobenet | canonical | 2 | 2 | 0.400 | 2.000 | 1 seed | 0.361 | 0.375 | 0.500 |" in ratios
+    assert "| occnet-c | canonical | 2 | 2 | 0.500 | 1.667 | 1 seed | - | - | - |" in ratios
 
 
 def test_fits_scored_on_another_dataset_get_their_own_section_everywhere(tmp_path):
