@@ -444,7 +444,15 @@ def run_benchmark(config: RunConfig, log: Callable[[str], None] = print) -> RunO
         train_seconds += seconds
         reused = reused and was_reused
         methods[category] = method
-        fits[category] = fit_reference(fit_folder(config.runs_dir, cls.name, category, fit_info))
+        folder = fit_folder(config.runs_dir, cls.name, category, fit_info)
+        fits[category] = fit_reference(folder)
+        if config.gallery:  # the fit's training curves beside its reconstructions (leaderboard page)
+            from benchmark.curves import curves_name, write_training_curves
+
+            curves = Path(config.reports_dir) / "gallery" / curves_name(cls.name, category, folder.name)
+            write_training_curves(folder, curves,
+                                  f"{cls.name} {category}, {config.setting if cls.setting_specific_fit else 'any'} "
+                                  f"setting, {views or 'no'} views, seed {config.seed}, profile {profile.name}")
 
     common = {
         "schema_version": SCHEMA_VERSION,

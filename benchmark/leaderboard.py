@@ -72,6 +72,7 @@ def entry_from_report(report: dict, report_path: Path, board_dir: Path) -> dict:
         "profile": report["profile"]["name"], "dataset": report["dataset"]["manifest_sha256"][:12],
         "categories": sorted(report["categories"]), "seed": report.get("seed", 0), "run_id": report["run_id"],
         "config_hash": report["method"]["config_hash"], "report": relative,
+        "fits": {name: fit["key"] for name, fit in (report["method"].get("fits") or {}).items()},
         "date": report["date"], "code_version": report["code_version"], "means": dict(report["means"]),
         "per_category": per_category, "wall_time_s": dict(report["wall_time_s"]),
         "data_origin": (report["dataset"].get("origin") or {}).get("kind"),
@@ -641,6 +642,25 @@ def _gallery(board: dict, folder: Path) -> list[tuple[Path, str]]:
     return figures
 
 
+def _curves(board: dict, folder: Path) -> list[tuple[Path, str]]:
+    """(PNG, caption) of the training curves of the fits behind the leaderboard's entries
+    (``benchmark.curves``), each fit once, in leaderboard order."""
+    from benchmark.curves import curves_name
+
+    figures, seen = [], set()
+    for entry in board["entries"]:
+        for category, key in (entry.get("fits") or {}).items():
+            path = folder / curves_name(entry["method"], category, key)
+            if path in seen or not path.is_file():
+                continue
+            seen.add(path)
+            label = entry["method"] + (f" ({entry['ablation']})" if entry.get("ablation") else "")
+            views = f"{entry['train_views']} view(s)" if entry.get("train_views") else "no views"
+            figures.append((path, f"{label}, trained on {views}, seed {entry.get('seed', 0)}: {category} "
+                                  f"({entry['profile']}), fit {key}"))
+    return figures
+
+
 def write_html(board: dict, out_dir: Path, current: dict | None = None) -> Path:
     """Write ``out_dir/index.html`` with the tables, plots (``out_dir/plots/*.png``) and the gallery of
     the leaderboard runs' reconstruction PNGs in ``out_dir/gallery/``; returns the page's path."""
@@ -671,6 +691,14 @@ def write_html(board: dict, out_dir: Path, current: dict | None = None) -> Path:
                      f"{html.escape(caption)}</figcaption></figure>" for p, caption in figures)
     else:
         parts.append("<p>No reconstruction images yet (<code>benchmark run --gallery</code> writes them to "
+                     "<code>gallery/</code>).</p>")
+    parts.append("<h2>Training curves</h2>")
+    curves = _curves(board, out_dir / "gallery")
+    if curves:
+        parts.extend(f"<figure><img src='gallery/{html.escape(p.name)}' width='720'><figcaption>"
+                     f"{html.escape(caption)}</figcaption></figure>" for p, caption in curves)
+    else:
+        parts.append("<p>No training curves yet (<code>benchmark run --gallery</code> writes them to "
                      "<code>gallery/</code>).</p>")
     parts.append("</body></html>")
     page = out_dir / "index.html"
