@@ -380,6 +380,45 @@ def compare_paper_command(reports):
     click.echo(user_errors(body)())
 
 
+@main.command("publish")
+@click.option("--reports", type=click.Path(exists=True, file_okay=False, path_type=Path), default=Path("leaderboard"),
+              show_default=True, help="Folder holding runs/ (the run reports) and gallery/.")
+def publish_command(reports):
+    """Rebuild a leaderboard folder for publishing: leaderboard.json from every report in
+    REPORTS/runs/, LEADERBOARD.md (the tables), PAPER.md (`compare-paper`), index.html with its plots.
+
+    The repository's own results live in leaderboard/ (committed; see leaderboard/README.md for
+    the commands that re-create each entry).
+
+    \b
+    Examples:
+      benchmark publish
+      benchmark publish --reports reports/
+    """
+    from benchmark.leaderboard import (
+        LEADERBOARD_NAME,
+        current_configs,
+        markdown,
+        rebuild_leaderboard,
+        write_html,
+    )
+    from benchmark.paper import compare_paper
+    from benchmark.report import atomic_write_text
+    from datagen.cli_common import user_errors
+
+    @user_errors
+    def body():
+        board = rebuild_leaderboard(reports / LEADERBOARD_NAME, reports / "runs")
+        current = current_configs(board["entries"])
+        atomic_write_text(reports / "LEADERBOARD.md", "# Leaderboard\n\n" + markdown(board, current))
+        atomic_write_text(reports / "PAPER.md", "# Our ratios beside the paper's\n\n" + compare_paper(board, current))
+        page = write_html(board, reports, current)
+        click.echo(f"{len(board['entries'])} entries: {reports / LEADERBOARD_NAME}, {reports / 'LEADERBOARD.md'}, "
+                   f"{reports / 'PAPER.md'}, {page}")
+
+    body()
+
+
 @main.command("report")
 @click.argument("path", type=click.Path(dir_okay=False, path_type=Path))
 def report_command(path):

@@ -58,6 +58,17 @@ def test_run_writes_a_report_and_the_leaderboard(tmp_path, fake_data):
     ratios = invoke("compare-paper", "--reports", tmp_path / "reports")
     assert ratios.exit_code == 0 and "StrobeNet / OccNet-C" in ratios.output
 
+    (tmp_path / "reports" / "leaderboard.json").unlink()  # publish rebuilds it from the reports alone
+    published = invoke("publish", "--reports", tmp_path / "reports")
+    assert published.exit_code == 0 and published.output.startswith("2 entries"), published.output
+    board = json.loads((tmp_path / "reports" / "leaderboard.json").read_text())
+    assert sorted(e["eval_views"] for e in board["entries"]) == [1, 2]
+    assert "| 1 | mean-shape" in (tmp_path / "reports" / "LEADERBOARD.md").read_text()
+    assert "StrobeNet / OccNet-C" in (tmp_path / "reports" / "PAPER.md").read_text()
+    assert (tmp_path / "reports" / "index.html").exists()
+    missing = invoke("publish", "--reports", tmp_path / "nowhere")
+    assert missing.exit_code == 2 and "does not exist" in missing.output
+
 
 def test_run_with_the_input_setting_and_a_gallery(tmp_path, rendered_data):
     result = invoke(*run_args(tmp_path, rendered_data, "--category", "laptop", "--setting", "input", "--gallery"))
