@@ -106,9 +106,12 @@ def test_dry_run_prints_the_plan_and_an_estimate(tmp_path):
 @pytest.mark.slow
 def test_the_smoke_suite_runs_every_real_method_into_tables_html_and_the_paper_comparison(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    result = CliRunner().invoke(main, ["suite", "--profile", "smoke", "--category", "laptop"])
+    # the 2-view part of the plan (every method, table and the scaling curve; the 1- and 4-view entries
+    # are the same code with another count, and planned by the tests above): 9 entries, 5 fits
+    command = ["suite", "--profile", "smoke", "--category", "laptop", "--views", "2"]
+    result = CliRunner().invoke(main, command)
     assert result.exit_code == 0, result.output
-    assert sum(line.startswith("done ") for line in result.output.splitlines()) == 17
+    assert sum(line.startswith("done ") for line in result.output.splitlines()) == 9
     # the smoke dataset has 2 poses x 2 views: the scaling curve stops at 4 views, saying why
     assert "5 view(s) not evaluated" in result.output
     board = CliRunner().invoke(main, ["leaderboard"])
@@ -119,12 +122,13 @@ def test_the_smoke_suite_runs_every_real_method_into_tables_html_and_the_paper_c
         assert method in board.output
     assert (tmp_path / "reports" / "index.html").is_file() and list((tmp_path / "reports" / "plots").glob("*.png"))
     page = (tmp_path / "reports" / "index.html").read_text()
-    assert page.count("<img src='gallery/") >= 10  # the suite writes every run's reconstructions
+    assert page.count("<img src='gallery/") >= 8  # the suite writes every run's reconstructions ...
+    assert page.count("<img src='gallery/training-") == 5  # ... and each trained fit's curves (not the mean shape's)
     paper = CliRunner().invoke(main, ["compare-paper"])
     assert paper.exit_code == 0 and "StrobeNet / OccNet-C" in paper.output and "0.713" in paper.output
-    again = CliRunner().invoke(main, ["suite", "--profile", "smoke", "--category", "laptop"])
+    again = CliRunner().invoke(main, command)
     assert again.exit_code == 0  # all finished: nothing is redone
-    assert sum(line.startswith("skipped ") for line in again.output.splitlines()) == 17
+    assert sum(line.startswith("skipped ") for line in again.output.splitlines()) == 9
 
 
 def test_a_selection_keeps_the_chosen_tables_and_view_counts_and_refits_what_it_no_longer_shares():
