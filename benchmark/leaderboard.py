@@ -684,22 +684,15 @@ def write_html(board: dict, out_dir: Path, current: dict | None = None) -> Path:
         for name, caption in _plots(entries, out_dir / "plots", f"group{index}-{profile}-{dataset}-{scored or 'own'}"):
             parts.append(f"<figure><img src='plots/{html.escape(name)}'><figcaption>{html.escape(caption)}"
                          "</figcaption></figure>")
-    parts.append("<h2>Gallery: reconstructions beside ground truth</h2>")
-    figures = _gallery(board, out_dir / "gallery")
-    if figures:
-        parts.extend(f"<figure><img src='gallery/{html.escape(p.name)}' width='480'><figcaption>"
+    for title, figures, width, nothing in (
+            ("Gallery: reconstructions beside ground truth", _gallery(board, out_dir / "gallery"), 480,
+             "No reconstruction images yet"),
+            ("Training curves", _curves(board, out_dir / "gallery"), 720, "No training curves yet")):
+        parts.append(f"<h2>{title}</h2>")
+        parts.extend(f"<figure><img src='gallery/{html.escape(p.name)}' width='{width}'><figcaption>"
                      f"{html.escape(caption)}</figcaption></figure>" for p, caption in figures)
-    else:
-        parts.append("<p>No reconstruction images yet (<code>benchmark run --gallery</code> writes them to "
-                     "<code>gallery/</code>).</p>")
-    parts.append("<h2>Training curves</h2>")
-    curves = _curves(board, out_dir / "gallery")
-    if curves:
-        parts.extend(f"<figure><img src='gallery/{html.escape(p.name)}' width='720'><figcaption>"
-                     f"{html.escape(caption)}</figcaption></figure>" for p, caption in curves)
-    else:
-        parts.append("<p>No training curves yet (<code>benchmark run --gallery</code> writes them to "
-                     "<code>gallery/</code>).</p>")
+        if not figures:
+            parts.append(f"<p>{nothing} (<code>benchmark run --gallery</code> writes them to <code>gallery/</code>).</p>")
     parts.append("</body></html>")
     page = out_dir / "index.html"
     tmp = page.with_name(f".{page.name}.tmp-{os.getpid()}")
