@@ -30,10 +30,11 @@ ABLATIONS = ("no-consistency", "no-local-features")
 
 #: Minutes per fit on the 2-core development machine, by (profile, method family); eval per
 #: entry; used only by ``--dry-run``. cpu: measured fits (one process) of StrobeNet 48 min
-#: (4000 + 800 steps) plus its union stage (400 steps, 11 min on a loaded machine), OccNets
-#: 12-14 min; evaluations 2-5 min.
+#: (4000 + 800 steps) plus its union stage (400 steps, 11 min on a loaded machine); OccNets of
+#: the 1000-step profile 27-28 min in 2 processes on a loaded machine (2026-12-21; one process
+#: not measured, taken as the same); evaluations 2-10 min.
 FIT_MINUTES = {"smoke": {"strobenet": 0.3, "occnet": 0.2, "mean-shape": 0.1},
-               "cpu": {"strobenet": 60.0, "occnet": 15.0, "mean-shape": 0.5},
+               "cpu": {"strobenet": 60.0, "occnet": 28.0, "mean-shape": 0.5},
                "paper": {"strobenet": 3000.0, "occnet": 1500.0, "mean-shape": 2.0}}
 EVAL_MINUTES = {"smoke": 0.2, "cpu": 4.0, "paper": 30.0}
 #: Fit speed-up with ``--train-processes 2`` on the 2-core machine, by method family: StrobeNet's
