@@ -26,6 +26,7 @@ import contextlib
 import fcntl
 import html
 import os
+import statistics
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -229,17 +230,15 @@ def _std(values: list) -> float | None:
     """The sample std (n - 1) of ``values``; None if one is missing or there are fewer than 2."""
     if len(values) < 2 or any(v is None for v in values):
         return None
-    mean = sum(values) / len(values)
-    return (sum((v - mean) ** 2 for v in values) / (len(values) - 1)) ** 0.5
+    return statistics.stdev(values)
 
 
 def combine_seeds(entries: list[dict]) -> list[dict]:
     """One entry per key without the seed: the newest entry, with the means, wall times and
     per-category values of the seeds of its config (an older config's seeds are not averaged in)
-    averaged, and ``seeds`` (sorted),
-    ``by_seed`` (seed -> entry), ``seed_std`` (std over seeds of the mean CD and IoU; None for
-    one seed) and per category ``cd_seed_std`` / ``iou_seed_std``. Per-sample stds (``cd_std``,
-    ``iou_std``) are the seeds' mean; ``n`` and ``failures`` the seeds' sum."""
+    averaged, and ``seeds`` (sorted), ``by_seed`` (seed -> entry) and ``seed_std`` (std over seeds
+    of the mean CD and IoU; None for one seed). Per-sample stds (``cd_std``, ``iou_std``) are the
+    seeds' mean; ``n`` and ``failures`` the seeds' sum."""
     grouped: dict[tuple, list[dict]] = {}
     for entry in entries:
         grouped.setdefault(entry_key(entry, seed=False), []).append(entry)
@@ -259,11 +258,9 @@ def combine_seeds(entries: list[dict]) -> list[dict]:
             stats = [e["per_category"].get(name) for e in members]
             if any(s is None for s in stats):
                 continue
-            merged = dict(stats[0]) if len(stats) == 1 else _mean_tree(stats)
+            merged = _mean_tree(stats)
             merged["n"] = sum(s["n"] for s in stats)
             merged["failures"] = sum(s["failures"] for s in stats)
-            merged["cd_seed_std"] = _std([s["cd"] for s in stats])
-            merged["iou_seed_std"] = _std([s["iou"] for s in stats])
             combined["per_category"][name] = merged
         out.append(combined)
     return out
