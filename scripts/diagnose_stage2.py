@@ -12,8 +12,9 @@ For evenly spaced test samples (the first ``--views`` of 6 stroboscopic views), 
 - ``true points, part-mean features``: as above with every point's feature replaced by its
   view's mean feature, to see how much the per-pixel features carry.
 
-Printed: mean occupancy IoU (%) over the samples at the model's mesh level, and the IoU of the
-mean-shape floor on the same points (the training split's mean occupancy, on a 32^3 grid of the
+Printed: mean occupancy IoU (%) over the samples at the model's mesh level, on all stored points
+(mostly near the surface) and on the uniform ones alone (what the benchmark's IoU measures), and
+the IoU of a mean-shape floor on the same points (the training split's mean occupancy, on a 32^3 grid of the
 NOCS cube; stored samples only). A diagnostic behind the quality issue, not a benchmark metric.
 """
 
@@ -46,6 +47,7 @@ def main(model_path, data, category, samples, num_views, split):
     model = load_model(model_path)
     level = float(model.config.mesh_threshold)
     dataset = open_dataset(data)
+    uniform = int(dataset.manifest["config"]["occupancy"]["uniform"])  # stored last (datagen.occupancy)
     fields = ("rgb", "mask", "naocs", "occ_canonical_points", "occ_canonical_labels")
     items = MultiViewDataset(dataset, category, split, num_views, mode="stroboscope", occupancy_points=None,
                              seed=0, deterministic=True, fields=fields)
@@ -68,14 +70,15 @@ def main(model_path, data, category, samples, num_views, split):
         oracle = model.occupancy_function(true_points, features[keep], views, q)
         means = torch.stack([features[v][keep[v]].mean(0) for v in range(q)])[views]
         oracle_mean = model.occupancy_function(true_points, means, views, q)
-        rows.append([_iou(f(queries).numpy() > level, truth) for f in (predicted, oracle, oracle_mean)]
-                    + [_iou(floor(item["occ_canonical_points"]) > 0.5, truth)])
+        inside = [f(queries).numpy() > level for f in (predicted, oracle, oracle_mean)]
+        inside.append(floor(item["occ_canonical_points"]) > 0.5)
+        rows.append([[_iou(p, truth), _iou(p[-uniform:], truth[-uniform:])] for p in inside])
     means = 100 * np.mean(rows, axis=0)
     click.echo(f"{len(rows)} {split} samples, {num_views} view(s), level {level:.2f}; occupancy IoU % on the stored "
-               "canonical samples:")
-    for name, value in zip(("predicted union", "true points", "true points, part-mean features",
-                            "mean-shape floor (32^3 train mean)"), means, strict=True):
-        click.echo(f"  {name:36s} {value:6.2f}")
+               f"canonical samples (all of them; the {uniform} uniform ones alone, as the benchmark's IoU):")
+    for name, (every, alone) in zip(("predicted union", "true points", "true points, part-mean features",
+                                     "mean-shape floor (32^3 train mean)"), means, strict=True):
+        click.echo(f"  {name:36s} {every:6.2f} {alone:6.2f}")
 
 
 def _mean_occupancy(items, resolution: int = 32):

@@ -21,10 +21,10 @@ def test_it_scores_the_predicted_and_the_true_union(smoke_run, tiny_dataset):
     result = CliRunner().invoke(_script().main, ["--model", str(smoke_run), "--data", str(tiny_dataset),
                                                  "--samples", "2", "--views", "2"])
     assert result.exit_code == 0, result.output
-    values = re.findall(r"^  (.+?)\s+(\d+\.\d\d)$", result.output, flags=re.M)
-    assert [name for name, _ in values] == ["predicted union", "true points", "true points, part-mean features",
+    values = re.findall(r"^  (.+?)\s+(\d+\.\d\d) +(\d+\.\d\d)$", result.output, flags=re.M)
+    assert [name for name, _, _ in values] == ["predicted union", "true points", "true points, part-mean features",
                                             "mean-shape floor (32^3 train mean)"]
-    assert all(0 <= float(value) <= 100 for _, value in values)
+    assert all(0 <= float(every) <= 100 and 0 <= float(alone) <= 100 for _, every, alone in values)
     assert result.output.startswith("2 test samples, 2 view(s)")
 
 

@@ -1,0 +1,37 @@
+"""scripts/diagnose_occnet.py: an OccNet's IoU with its own views' code and with another
+instance's; runs on the smoke OccNet-F and prints IoUs in [0, 100]."""
+
+import importlib.util
+import re
+from pathlib import Path
+
+from click.testing import CliRunner
+
+SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "diagnose_occnet.py"
+
+
+def _script():
+    spec = importlib.util.spec_from_file_location("diagnose_occnet", SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_it_scores_own_and_another_instances_code(smoke_run):
+    data, run = smoke_run
+    result = CliRunner().invoke(_script().main, ["--checkpoint", str(run / "checkpoint.pt"), "--data", str(data),
+                                                 "--split", "train", "--samples", "4"])
+    assert result.exit_code == 0, result.output
+    assert result.output.startswith("occnet-f, 4 train samples, 2 view(s)")
+    own = float(re.search(r"own views' code +(\d+\.\d\d)", result.output).group(1))
+    other = float(re.search(r"another instance's code +(\d+\.\d\d)", result.output).group(1))
+    assert 0 <= own <= 100 and 0 <= other <= 100
+    assert len(re.findall(r"\b0\.\d \d+\.\d", result.output)) == 6  # one IoU per level
+
+
+def test_one_instance_has_no_other_code(smoke_run):
+    data, run = smoke_run
+    result = CliRunner().invoke(_script().main, ["--checkpoint", str(run / "checkpoint.pt"), "--data", str(data),
+                                                 "--split", "test", "--samples", "2"])
+    assert result.exit_code == 0, result.output
+    assert "another instance's code     n/a (one instance)" in result.output
