@@ -16,8 +16,12 @@ with CD and IoU per category and their means, rows by view count and method; Tab
 and the view-scaling table (a model trained on V views evaluated on others); then the joint and
 part metrics of the Table 1 and 2 rows (the mean-shape floor's among them; "absent" for methods
 that predict no joints or parts, "-" for reports older than schema 1.3). Numbers are grouped by
-(profile, training dataset, scored dataset): a fit scored on another dataset (``--eval-data``)
-gets its own section, "trained on <kind> <dataset>, tested on <DIR>", never the in-distribution one.
+(profile, training datasets, scored dataset) (:func:`groups`): a profile's suite renders one
+dataset per category, and those datasets share one section so that every row has a column per
+category and the mean over categories, as the paper's (:func:`combine_categories`; ratios are
+taken on the categories both rows have, :func:`restrict`); a fit scored on another dataset
+(``--eval-data``) gets its own section, "trained on <kind> <dataset>, tested on <DIR>", never the
+in-distribution one.
 """
 
 from __future__ import annotations
@@ -319,28 +323,127 @@ def _label(entry: dict) -> str:
     return label + (f" {STALE_MARK}" if entry.get("stale") else "")
 
 
-def groups(board: dict) -> dict[tuple[str, str, str | None], list[dict]]:
-    """(profile, training dataset, scored dataset or None for its own test split) -> its entries, the
-    in-distribution groups first (numbers are only comparable within a group)."""
-    out: dict[tuple[str, str, str | None], list[dict]] = {}
+def groups(board: dict) -> dict[tuple[str, tuple[str, ...], str | None], list[dict]]:
+    """(profile, training datasets, scored dataset or None for their own test splits) -> the entries,
+    the in-distribution groups first (numbers are only comparable within a group).
+
+    Datasets of one profile whose categories do not overlap share a group, so that the tables have
+    one row per method with a column per category and the mean over categories, as the paper's:
+    a profile's suite renders one dataset per category (``benchmark.suite``), and a dataset of
+    several categories is one group by itself. A second dataset of a category already in a group
+    (another recipe, say) opens a group of its own."""
+    buckets: dict[tuple[str, str | None], dict[str, list[dict]]] = {}
     for entry in sorted(board["entries"], key=lambda e: scored_dataset(e) is not None):
-        out.setdefault((entry["profile"], entry["dataset"], scored_dataset(entry)), []).append(entry)
+        buckets.setdefault((entry["profile"], scored_dataset(entry)), {}).setdefault(entry["dataset"], []).append(entry)
+    out: dict[tuple[str, tuple[str, ...], str | None], list[dict]] = {}
+    for (profile, scored), by_dataset in buckets.items():
+        merged: list[tuple[list[str], set[str], list[dict]]] = []  # (datasets, categories, entries)
+        for dataset, entries in by_dataset.items():
+            categories = {c for e in entries for c in e["categories"]}
+            target = next((m for m in merged if not m[1] & categories), None)
+            if target is None:
+                merged.append(([dataset], set(categories), list(entries)))
+            else:
+                target[0].append(dataset)
+                target[1].update(categories)
+                target[2].extend(entries)
+        for datasets, _, entries in merged:
+            out[(profile, tuple(datasets), scored)] = entries
     return out
 
 
-def group_title(profile: str, dataset: str, scored: str | None, entries: list[dict]) -> str:
-    """The heading of a group: "Profile `cpu`, dataset `abc`", or for a fit scored on another dataset
-    "Profile `cpu`, trained on procedural `abc`, tested on DIR (source ...) `def`"."""
+def group_title(profile: str, datasets: str | tuple[str, ...], scored: str | None, entries: list[dict]) -> str:
+    """The heading of a group: "Profile `cpu`, dataset `abc`" (with several datasets, each with its
+    categories), or for a fit scored on another dataset "Profile `cpu`, trained on procedural
+    `abc`, tested on DIR (source ...) `def`"."""
+    datasets = (datasets,) if isinstance(datasets, str) else tuple(datasets)
+    if len(datasets) == 1:
+        named = f"dataset `{datasets[0]}`"
+    else:
+        pairs = {(c, d) for e in entries for c, d in (e.get("datasets") or dict.fromkeys(e["categories"], e["dataset"])).items()}
+        of = {d: ordered_categories([{"categories": [c for c, o in pairs if o == d]}]) for d in datasets}
+        named = "datasets " + ", ".join(f"`{d}` ({', '.join(of[d])})" for d in datasets)
     if scored is None:
-        return f"Profile `{profile}`, dataset `{dataset}`"
+        return f"Profile `{profile}`, {named}"
     first = entries[0]
     other = first["eval_dataset"]
     kind = other.get("origin") or "unknown origin"
     what = f"{kind} {other['source']}" if other.get("source") else kind
     if other.get("derived_category"):
         what += f", category {other['derived_category']} derived from its URDFs"
-    return (f"Profile `{profile}`, trained on {first.get('data_origin') or 'unknown origin'} `{dataset}`, "
+    trained = f"`{datasets[0]}`" if len(datasets) == 1 else named
+    return (f"Profile `{profile}`, trained on {first.get('data_origin') or 'unknown origin'} {trained}, "
             f"tested on {other['root']} ({what}) `{scored}`")
+
+
+# ------------------------------------------------------------------ categories
+#: What identifies a table row: an entry of each category (from its own dataset) joins the row.
+ROW_FIELDS = ("method", "ablation", "setting", "train_views", "eval_views", "profile")
+#: Means over categories: unweighted, as the paper's mean column; each over the categories that have it.
+CATEGORY_MEAN_FIELDS = ("cd", "cd_l1", "iou") + JOINT_MEAN_FIELDS
+
+
+def combine_categories(entries: list[dict]) -> list[dict]:
+    """One entry per table row (:data:`ROW_FIELDS` and the scored dataset) of a group's seed-combined
+    entries (:func:`combine_seeds`): the rows' categories side by side, from their own datasets.
+
+    A row of several entries gets ``per_category`` of them all, ``datasets`` (category ->
+    dataset), ``means`` as the unweighted mean over its categories (CD, IoU; each joint or part
+    metric over the categories that have one: OccNets' stay None), ``stale`` if any is,
+    ``members`` (category -> its entry; :func:`restrict` builds sub-rows from them) and, for
+    the seeds every category has, ``by_seed`` rows of one seed each, with ``seed_std`` over
+    those seeds' means over categories. Every entry gets ``datasets`` and ``members``."""
+    rows: dict[tuple, list[dict]] = {}
+    for entry in entries:
+        rows.setdefault(tuple(entry[f] for f in ROW_FIELDS) + (scored_dataset(entry),), []).append(entry)
+    return [_merged_row(members) for members in rows.values()]
+
+
+def _merged_row(members: list[dict], seeds: bool = True) -> dict:
+    """One row of ``members`` (one entry per category group); ``seeds``: also its rows per seed."""
+    if len(members) == 1:
+        (entry,) = members
+        return dict(entry, datasets={c: entry["dataset"] for c in entry["categories"]},
+                    members={c: entry for c in entry["categories"]})
+    row = dict(max(members, key=lambda e: e["date"]))  # run id, report, date: the newest (members has them all)
+    row["categories"] = ordered_categories(members)
+    row["per_category"] = {c: s for e in members for c, s in e["per_category"].items()}
+    row["datasets"] = {c: e["dataset"] for e in members for c in e["categories"]}
+    row["members"] = {c: e for e in members for c in e["categories"]}
+    row["means"] = _category_means(members)
+    row["wall_time_s"] = {k: sum((e["wall_time_s"].get(k) or 0.0) for e in members) for k in members[0]["wall_time_s"]}
+    row["stale"] = any(e.get("stale") for e in members)
+    if not seeds:
+        return row
+    by_seed = [e.get("by_seed") or {e.get("seed", 0): e} for e in members]
+    common = sorted(set.intersection(*(set(b) for b in by_seed)))
+    row["by_seed"] = {seed: _merged_row([b[seed] for b in by_seed], seeds=False) for seed in common}
+    row["seeds"] = common
+    row["seed_std"] = {m: _std([r["means"][m] for r in row["by_seed"].values()]) for m in ("cd", "iou")}
+    return row
+
+
+def _category_means(members: list[dict]) -> dict:
+    """Unweighted means over the categories of ``members`` (each entry's means weigh by its categories)."""
+    out = {}
+    for key in CATEGORY_MEAN_FIELDS:
+        values = [(e["means"].get(key), len(e["categories"])) for e in members]
+        if key in ("cd", "cd_l1", "iou"):
+            out[key] = None if any(v is None for v, _ in values) else \
+                sum(v * n for v, n in values) / sum(n for _, n in values)
+        else:
+            kept = [(v, n) for v, n in values if v is not None]
+            out[key] = sum(v * n for v, n in kept) / sum(n for _, n in kept) if kept else None
+    return out
+
+
+def restrict(row: dict, categories: list[str]) -> dict:
+    """The row of :func:`combine_categories` over ``categories`` only (its members of those
+    categories merged again), e.g. to set two rows side by side on the categories both have."""
+    if set(categories) == set(row["categories"]):
+        return row
+    members = {id(row["members"][c]): row["members"][c] for c in categories}
+    return _merged_row(list(members.values()))
 
 
 def paper_table(entries: list[dict], setting: str) -> tuple[list[str], list[list[str]]] | None:
@@ -404,20 +507,33 @@ def view_scaling_table(entries: list[dict]) -> tuple[list[str], list[list[str]]]
     for e in entries:
         if e["ablation"] is None:
             lines.setdefault((e["method"], e["setting"], e["train_views"]), {})[e["eval_views"]] = e
-    lines = {k: v for k, v in lines.items() if len(v) > 1}
+    lines = {k: _on_common_categories(v) for k, v in lines.items() if len(v) > 1}
     if not lines:
         return None
     counts = sorted({q for v in lines.values() for q in v})
-    header = ["Method", "Setting", "Trained on"] + [f"{q} view{'s' if q > 1 else ''} CD / IoU" for q in counts]
+    header = ["Method", "Setting", "Trained on", "Categories"] + \
+        [f"{q} view{'s' if q > 1 else ''} CD / IoU" for q in counts]
     rows = []
     for (method, setting, train), by_views in sorted(lines.items(), key=lambda kv: (kv[0][1], str(kv[0]))):
-        cells = [method, setting, "-" if train is None else str(train)]
+        cells = [method, setting, "-" if train is None else str(train),
+                 ", ".join(next(iter(by_views.values()))["categories"])]
         for q in counts:
             e = by_views.get(q)
             mark = f" {STALE_MARK}" if e and e.get("stale") else ""
             cells.append(f"{_fmt(e['means']['cd'])} / {_fmt(e['means']['iou'])}{mark}" if e else "-")
         rows.append(cells)
     return header, rows
+
+
+def _on_common_categories(by_views: dict[int, dict]) -> dict[int, dict]:
+    """The points of one view-scaling line over the categories they all have (:func:`restrict`;
+    entries without ``members`` are taken as they are), so that the line never mixes means over
+    other categories; none when they share no category."""
+    if not all("members" in e for e in by_views.values()):
+        return by_views
+    common = [c for c in next(iter(by_views.values()))["categories"]
+              if all(c in e["categories"] for e in by_views.values())]
+    return {q: restrict(e, common) for q, e in by_views.items()} if common else {}
 
 
 #: What a joint or part cell says for a method that predicts none, and for a report older than 1.3.
@@ -496,8 +612,11 @@ def tables(entries: list[dict]) -> list[tuple[str, tuple[list[str], list[list[st
 
 
 UNITS_LINE = ("CD = Chamfer-L2 x1000 (NOCS units²), IoU in %, mean ± std over test samples (per category; "
-              "the mean columns: mean over the fit seeds listed, ± std over those seeds where there are several, "
-              "each seed scored on the same samples); failed samples "
+              "the mean columns: the unweighted mean over the row's categories, as the paper's, each category "
+              "from its own dataset where the profile renders one per category, '-' where a row has none of a "
+              "category and its mean then over the others; all: mean over the fit seeds listed, the mean "
+              "columns ± std over those seeds where there are several, each seed scored on the same samples); "
+              "failed samples "
               "score IoU 0 and the run's worst CD. Absolute CD is not comparable with the paper's; ratios are. "
               "Joints: axis ° = angle between the axis lines (sign-agnostic), pivot = distance between the axis "
               "lines (NOCS units), state = error of the first view's joint value from the category's zero "
@@ -506,14 +625,14 @@ UNITS_LINE = ("CD = Chamfer-L2 x1000 (NOCS units²), IoU in %, mean ± std over 
 
 
 def markdown(board: dict, current: dict | None = None) -> str:
-    """The leaderboard as Markdown tables, one section per (profile, dataset); entries of another
+    """The leaderboard as Markdown tables, one section per group (:func:`groups`); entries of another
     config than ``current`` (:func:`current_configs`) marked."""
     if not board["entries"]:
         return "No runs on the leaderboard yet (run `benchmark run`).\n"
     out = []
-    for (profile, dataset, scored), entries in groups(board).items():
-        entries = combine_seeds(mark_stale(entries, current))
-        out.append(f"## {group_title(profile, dataset, scored, entries)}\n")
+    for (profile, datasets, scored), entries in groups(board).items():
+        entries = combine_categories(combine_seeds(mark_stale(entries, current)))
+        out.append(f"## {group_title(profile, datasets, scored, entries)}\n")
         for title, (header, rows) in tables(entries):
             out.append(f"### {title}\n")
             out.append("| " + " | ".join(header) + " |")
@@ -670,15 +789,15 @@ def write_html(board: dict, out_dir: Path, current: dict | None = None) -> Path:
              f"{html.escape(UNITS_LINE)}</p>"]
     if not board["entries"]:
         parts.append("<p>No runs yet.</p>")
-    for index, ((profile, dataset, scored), entries) in enumerate(groups(board).items()):
-        title = html.escape(group_title(profile, dataset, scored, entries))
+    for index, ((profile, datasets, scored), entries) in enumerate(groups(board).items()):
+        title = html.escape(group_title(profile, datasets, scored, entries))
         parts.append("<h2>" + _code_spans(title) + "</h2>")
-        entries = combine_seeds(mark_stale(entries, current))
+        entries = combine_categories(combine_seeds(mark_stale(entries, current)))
         for title, (header, rows) in tables(entries):
             parts.append(f"<h3>{html.escape(title)}</h3>" + _html_table(header, rows))
         if any(e["stale"] for e in entries):
             parts.append(f"<p>{html.escape(STALE_LINE)}</p>")
-        for name, caption in _plots(entries, out_dir / "plots", f"group{index}-{profile}-{dataset}-{scored or 'own'}"):
+        for name, caption in _plots(entries, out_dir / "plots", f"group{index}-{profile}-{'-'.join(datasets)}-{scored or 'own'}"):
             parts.append(f"<figure><img src='plots/{html.escape(name)}'><figcaption>{html.escape(caption)}"
                          "</figcaption></figure>")
     for title, figures, width, nothing in (
@@ -698,5 +817,6 @@ def write_html(board: dict, out_dir: Path, current: dict | None = None) -> Path:
     return page
 
 
-__all__ = ["ReportError", "read_leaderboard", "update_leaderboard", "rebuild_leaderboard", "combine_seeds", "markdown",
+__all__ = ["ReportError", "read_leaderboard", "update_leaderboard", "rebuild_leaderboard", "combine_seeds",
+           "combine_categories", "restrict", "markdown",
            "write_html"]

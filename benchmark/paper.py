@@ -16,10 +16,12 @@ from __future__ import annotations
 from benchmark.leaderboard import (
     STALE_LINE,
     STALE_MARK,
+    combine_categories,
     combine_seeds,
     group_title,
     groups,
     mark_stale,
+    restrict,
 )
 
 # (setting, method, ablation, views) -> category -> (CD, IoU %); the paper's CD unit is unknown.
@@ -74,6 +76,18 @@ def _entry(entries: list[dict], setting: str, method: str, ablation: str | None,
                 and e["train_views"] in (None, views):
             return e
     return None
+
+
+def on_shared_categories(first: dict | None, second: dict | None):
+    """(first, second, categories): two rows over the categories both have, so that a ratio never
+    sets a mean over three categories against one over one; categories None when either is missing
+    or both have the same ones (the rows are returned as they are)."""
+    if first is None or second is None or set(first["categories"]) == set(second["categories"]):
+        return first, second, None
+    shared = [c for c in first["categories"] if c in second["categories"]]
+    if not shared:
+        return None, None, []
+    return restrict(first, shared), restrict(second, shared), shared
 
 
 def _means(entry: dict | None):
@@ -138,20 +152,20 @@ def _cell(value: float | None) -> str:
 
 
 def compare_paper(board: dict, current: dict | None = None) -> str:
-    """Markdown: the paper's ratios and ours, per (profile, dataset) group of the leaderboard;
+    """Markdown: the paper's ratios and ours, per group of the leaderboard (:func:`benchmark.leaderboard.groups`);
     ratios involving an entry of another config than ``current`` (see
     :func:`benchmark.leaderboard.current_configs`) are marked."""
     out = ["Ratios CD(a)/CD(b) and IoU(a)/IoU(b); CD < 1 and IoU > 1 mean a is better. "
            "'agree' = same side of 1 as the paper (for CD and IoU); 'every seed' = our ratio is on the same "
            "side of 1 for each fit seed (seed against seed). Absolute CD is not comparable.", ""]
-    board_groups = groups(board) or {("-", "-", None): []}
-    for (profile, dataset, scored), entries in board_groups.items():
-        entries, stale = combine_seeds(mark_stale(entries, current)), False
+    board_groups = groups(board) or {("-", ("-",), None): []}
+    for (profile, datasets, scored), entries in board_groups.items():
+        entries, stale = combine_categories(combine_seeds(mark_stale(entries, current))), False
         categories = sorted({c for e in entries for c in e["categories"]})
         covered = [c for c in categories if c in PAPER_CATEGORIES]
         scope = "the paper's mean column" if set(covered) == set(PAPER_CATEGORIES) else \
             f"the paper's columns {', '.join(covered)}" if covered else "no category of the paper"
-        title = group_title(profile, dataset, scored, entries) if entries else f"Profile `{profile}`, dataset `{dataset}`"
+        title = group_title(profile, datasets, scored, entries) if entries else f"Profile `{profile}`, dataset `-`"
         out.append(f"## {title} (categories: {', '.join(categories) or 'none'}; paper side: {scope})\n")
         if scored is not None:
             out.append("Fits scored on another dataset than they were trained on: not comparable with the paper's "
@@ -160,8 +174,10 @@ def compare_paper(board: dict, current: dict | None = None) -> str:
                    "our IoU ratio | agree | every seed |")
         out.append("|---|---|---|---|---|---|---|---|---|")
         for title, setting, (m1, a1, v1), (m2, a2, v2), views in comparisons():
-            paper = _ratio(paper_value(setting, m1, a1, v1, covered), paper_value(setting, m2, a2, v2, covered))
             first, second = _entry(entries, setting, m1, a1, v1), _entry(entries, setting, m2, a2, v2)
+            first, second, shared = on_shared_categories(first, second)
+            on = covered if shared is None else [c for c in shared if c in PAPER_CATEGORIES]
+            paper = _ratio(paper_value(setting, m1, a1, v1, on), paper_value(setting, m2, a2, v2, on))
             ours = _ratio(_means(first), _means(second))
             agree = "-"
             if paper and ours:
@@ -170,6 +186,8 @@ def compare_paper(board: dict, current: dict | None = None) -> str:
                 if any(e["stale"] for e in (first, second)):
                     agree += f" {STALE_MARK}"
                     stale = True
+            if shared:
+                title += f" (on {', '.join(shared)})"
             out.append(f"| {title} | {setting} | {views} | {_cell(paper and paper[0])} | {_cell(ours and ours[0])} | "
                        f"{_cell(paper and paper[1])} | {_cell(ours and ours[1])} | {agree} | "
                        f"{seed_check(first, second, ours)} |")
@@ -184,9 +202,13 @@ def compare_paper(board: dict, current: dict | None = None) -> str:
                 if e["method"] == "mean-shape":
                     continue
                 base = next((f for f in floor if f["setting"] == e["setting"]), None)
+                e, base, shared = on_shared_categories(e, base)
+                if e is None:  # the floor has none of the method's categories
+                    continue
                 r = _ratio((e["means"]["cd"], e["means"]["iou"]), base and (base["means"]["cd"], base["means"]["iou"]))
                 joints = [_cell(_floor_ratio(e, base, key)) for key in ("axis_deg", "state_deg", "part_cd")]
-                label = e["method"] + (f" ({e['ablation']})" if e["ablation"] else "")
+                label = e["method"] + (f" ({e['ablation']})" if e["ablation"] else "") + \
+                    (f" (on {', '.join(shared)})" if shared else "")
                 if e["stale"]:
                     label, stale = f"{label} {STALE_MARK}", True
                 out.append(f"| {label} | {e['setting']} | {e['train_views'] or '-'} | {e['eval_views']} | "

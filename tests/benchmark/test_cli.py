@@ -59,6 +59,7 @@ def test_run_writes_a_report_and_the_leaderboard(tmp_path, fake_data):
     assert ratios.exit_code == 0 and "StrobeNet / OccNet-C" in ratios.output
 
     (tmp_path / "reports" / "leaderboard.json").unlink()  # publish rebuilds it from the reports alone
+    (tmp_path / "reports" / "plots" / "group9-cpu-gone-own-canonical-views.png").write_bytes(b"old")
     published = invoke("publish", "--reports", tmp_path / "reports")
     assert published.exit_code == 0 and published.output.startswith("2 entries"), published.output
     board = json.loads((tmp_path / "reports" / "leaderboard.json").read_text())
@@ -66,6 +67,9 @@ def test_run_writes_a_report_and_the_leaderboard(tmp_path, fake_data):
     assert "| 1 | mean-shape" in (tmp_path / "reports" / "LEADERBOARD.md").read_text()
     assert "StrobeNet / OccNet-C" in (tmp_path / "reports" / "PAPER.md").read_text()
     assert (tmp_path / "reports" / "index.html").exists()
+    plots = sorted(p.name for p in (tmp_path / "reports" / "plots").glob("*.png"))
+    assert plots and "group9-cpu-gone-own-canonical-views.png" not in plots  # a plot of no group now is removed
+    assert all(f"plots/{name}" in (tmp_path / "reports" / "index.html").read_text() for name in plots)
     missing = invoke("publish", "--reports", tmp_path / "nowhere")
     assert missing.exit_code == 2 and "does not exist" in missing.output
 

@@ -18,7 +18,7 @@ from benchmark.report import ReportError
 
 def make_report(method="strobenet", views=2, iou=50.0, cd=1.0, setting="canonical", ablation=None,
                 categories=("laptop",), date="2026-01-01T00:00:00Z", train_views="same", run_id="r",
-                config_hash="0" * 16, joints="none", eval_dataset=None, seed=0):
+                config_hash="0" * 16, joints="none", eval_dataset=None, seed=0, dataset="ab"):
     """A minimal complete run report; joints: "none" (a report before schema 1.3), None (the method
     predicts no joints or parts) or (axis °, pivot, state °, part CD) for every category's lid."""
     stat = {"n": 5, "failures": 0}
@@ -26,7 +26,7 @@ def make_report(method="strobenet", views=2, iou=50.0, cd=1.0, setting="canonica
         "status": "complete", "run_id": run_id, "date": date, "code_version": "unknown", "setting": setting,
         "method": {"name": method, "ablation": ablation, "config": {}, "config_hash": config_hash},
         "train_views": views if train_views == "same" else train_views, "eval_views": views,
-        "profile": {"name": "cpu"}, "dataset": {"manifest_sha256": "ab" * 32},
+        "profile": {"name": "cpu"}, "dataset": {"manifest_sha256": dataset * 32},
         "categories": {c: {"cd": {"mean": cd, "std": 0.1, **stat}, "cd_l1": {"mean": cd / 10, "std": 0.0, **stat},
                            "iou": {"mean": iou, "std": 2.0, **stat}} for c in categories},
         "means": {"cd": cd, "cd_l1": cd / 10, "iou": iou}, "wall_time_s": {"train": 1.0, "eval": 2.0},
@@ -189,7 +189,7 @@ def test_markdown_tables_follow_the_paper(tmp_path):
     assert "| 1 | mean-shape | 5.00 ± 0.10 | 20.00 ± 2.00 | 5.00 | 20.00 | 0 | 5 (0) |" in text
     assert "### Table 2: shape in the input (first view's) articulation" in text
     assert "| 2 | strobenet (no-consistency) |" in text and "| 2 | strobenet (full) |" in text
-    assert "| strobenet | canonical | 2 | 0.77 / 64.90 | 0.70 / 66.00 |" in text
+    assert "| strobenet | canonical | 2 | laptop | 0.77 / 64.90 | 0.70 / 66.00 |" in text
     lines = text.splitlines()
     table1 = lines.index("### Table 1: articulation-canonicalised shape")
     order = [line.split(" | ")[1] for line in lines[table1 + 4:table1 + 9]]
@@ -326,3 +326,52 @@ def test_fits_scored_on_another_dataset_get_their_own_section_everywhere(tmp_pat
     page = write_html(board, tmp_path).read_text()
     assert "tested on /data/real-laptops (source /assets/laptops) <code>cdcdcdcdcdcd</code>" in page
     assert len(list((tmp_path / "plots").glob("*-cdcdcdcdcdcd-canonical-views.png"))) == 1
+
+
+def _per_category_board(tmp_path):
+    """A profile's suite as it runs: one dataset per category (aa.. laptop, bb.. oven, cc.. eyeglasses)."""
+    path = tmp_path / "leaderboard.json"
+    runs = [("strobenet", "laptop", "aa", 0, 0.8, 60.0), ("strobenet", "laptop", "aa", 1, 1.0, 62.0),
+            ("strobenet", "oven", "bb", 0, 1.2, 50.0), ("strobenet", "oven", "bb", 1, 1.4, 52.0),
+            ("strobenet", "eyeglasses", "cc", 0, 2.0, 30.0), ("strobenet", "eyeglasses", "cc", 1, 2.0, 30.0),
+            ("occnet-c", "laptop", "aa", 0, 1.0, 50.0), ("occnet-c", "laptop", "aa", 1, 1.0, 50.0)]
+    for method, category, dataset, seed, cd, iou in runs:
+        update_leaderboard(path, make_report(method, 2, iou, cd, categories=(category,), dataset=dataset, seed=seed),
+                           tmp_path / f"{method}-{category}-{seed}.json")
+    for category, dataset in (("laptop", "aa"), ("oven", "bb"), ("eyeglasses", "cc")):
+        update_leaderboard(path, make_report("mean-shape", 1, 20.0, 4.0, categories=(category,), dataset=dataset,
+                                             train_views=None), tmp_path / f"floor-{category}.json")
+    return path
+
+
+def test_per_category_datasets_share_one_table_with_the_mean_over_categories(tmp_path):
+    text = markdown(read_leaderboard(_per_category_board(tmp_path)))
+    assert text.count("## Profile") == 1
+    assert "## Profile `cpu`, datasets `aaaaaaaaaaaa` (laptop), `bbbbbbbbbbbb` (oven), `cccccccccccc` (eyeglasses)" \
+        in text
+    assert ("| Views | Method | eyeglasses CD | eyeglasses IoU | laptop CD | laptop IoU | oven CD | oven IoU | "
+            "mean CD | mean IoU | seeds | n (failed) |") in text
+    # per category the mean over seeds; the mean columns: over the 3 categories, ± the std over the
+    # seeds' own means over categories (seed 0: 1.333 / 46.67, seed 1: 1.467 / 48.0)
+    assert ("| 2 | strobenet | 2.00 ± 0.10 | 30.00 ± 2.00 | 0.90 ± 0.10 | 61.00 ± 2.00 | 1.30 ± 0.10 | "
+            "51.00 ± 2.00 | 1.40 ± 0.09 | 47.33 ± 0.94 | 0, 1 | 30 (0) |") in text
+    assert "| 2 | occnet-c | - | - | 1.00 ± 0.10 | 50.00 ± 2.00 | - | - | 1.00 ± 0.00 | 50.00 ± 0.00 | 0, 1 | 10 (0) |" in text
+
+
+def test_a_second_dataset_of_a_category_opens_its_own_group(tmp_path):
+    path = _per_category_board(tmp_path)
+    update_leaderboard(path, make_report("strobenet", 2, 70.0, 0.5, dataset="dd"), tmp_path / "other.json")
+    text = markdown(read_leaderboard(path))
+    assert text.count("## Profile") == 2 and "## Profile `cpu`, dataset `dddddddddddd`" in text
+
+
+def test_compare_paper_sets_rows_side_by_side_on_the_categories_both_have(tmp_path):
+    from benchmark.paper import compare_paper
+
+    ratios = compare_paper(read_leaderboard(_per_category_board(tmp_path)))
+    # StrobeNet has 3 categories, OccNet-C laptop alone: laptop against laptop (0.9 / 1.0, 61 / 50), and
+    # the paper's laptop column (0.77 / 1.08, 64.94 / 58.24), not its mean
+    assert "| StrobeNet / OccNet-C (on laptop) | canonical | 2 | 0.713 | 0.900 | 1.115 | 1.220 | yes |" in ratios
+    # against the floor, which has all three: the means over the three categories (1.4 / 4.0, 47.33 / 20)
+    assert "| strobenet | canonical | 2 | 2 | 0.350 | 2.367 | yes (2 seeds) |" in ratios
+    assert "| occnet-c (on laptop) | canonical | 2 | 2 | 0.250 | 2.500 |" in ratios
