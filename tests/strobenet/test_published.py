@@ -37,7 +37,7 @@ def test_an_edited_or_unknown_model_is_refused(tmp_path):
     path.write_bytes(path.read_bytes()[:-1])
     with pytest.raises(ValueError, match="has sha256 .* the index records"):
         published_model("laptop", tmp_path / "models")
-    with pytest.raises(ValueError, match="Unknown published model 'sofa'. Valid values are: laptop"):
+    with pytest.raises(ValueError, match="Unknown published model 'sofa'. Valid values are: laptop, oven"):
         published_model("sofa")
 
 
