@@ -502,12 +502,13 @@ def ablation_table(entries: list[dict]) -> tuple[list[str], list[list[str]]] | N
 
 
 def view_scaling_table(entries: list[dict]) -> tuple[list[str], list[list[str]]] | None:
-    """Mean CD / IoU of each (method, setting, trained on V) at every evaluated view count."""
+    """Mean CD / IoU of each (method, setting, trained on V) at every evaluated view count: a line per
+    category, and with several categories one more over the categories every point has."""
     lines: dict[tuple, dict[int, dict]] = {}
     for e in entries:
         if e["ablation"] is None:
             lines.setdefault((e["method"], e["setting"], e["train_views"]), {})[e["eval_views"]] = e
-    lines = {k: _on_common_categories(v) for k, v in lines.items() if len(v) > 1}
+    lines = {k: v for k, v in lines.items() if len(v) > 1}
     if not lines:
         return None
     counts = sorted({q for v in lines.values() for q in v})
@@ -515,13 +516,21 @@ def view_scaling_table(entries: list[dict]) -> tuple[list[str], list[list[str]]]
         [f"{q} view{'s' if q > 1 else ''} CD / IoU" for q in counts]
     rows = []
     for (method, setting, train), by_views in sorted(lines.items(), key=lambda kv: (kv[0][1], str(kv[0]))):
-        cells = [method, setting, "-" if train is None else str(train),
-                 ", ".join(next(iter(by_views.values()))["categories"])]
-        for q in counts:
-            e = by_views.get(q)
-            mark = f" {STALE_MARK}" if e and e.get("stale") else ""
-            cells.append(f"{_fmt(e['means']['cd'])} / {_fmt(e['means']['iou'])}{mark}" if e else "-")
-        rows.append(cells)
+        variants = [_on_common_categories(by_views)]
+        if all("members" in e for e in by_views.values()):
+            every = ordered_categories(list(by_views.values()))
+            if len(every) > 1:
+                singles = [{q: restrict(e, [c]) for q, e in by_views.items() if c in e["categories"]} for c in every]
+                variants = [v for v in singles if len(v) > 1] + [v for v in variants if len(v) > 1 and
+                                                                 len(next(iter(v.values()))["categories"]) > 1]
+        for line in variants:
+            cells = [method, setting, "-" if train is None else str(train),
+                     ", ".join(next(iter(line.values()))["categories"])]
+            for q in counts:
+                e = line.get(q)
+                mark = f" {STALE_MARK}" if e and e.get("stale") else ""
+                cells.append(f"{_fmt(e['means']['cd'])} / {_fmt(e['means']['iou'])}{mark}" if e else "-")
+            rows.append(cells)
     return header, rows
 
 
@@ -659,6 +668,10 @@ def view_series(entries: list[dict]) -> list[dict]:
     series = []
     for (name, stale), points in sorted(groups.items()):
         points = sorted(points, key=lambda e: e["eval_views"])
+        if "members" in points[0] and len({e["eval_views"] for e in points}) == len(points):
+            # the points over the categories they all have, named (a line never mixes category means)
+            points = list(_on_common_categories({e["eval_views"]: e for e in points}).values()) or points
+            name += f" ({', '.join(points[0]['categories'])})"
         line = {"label": name + (f" {STALE_MARK} older config" if stale else ""), "stale": stale,
                 "kind": "level" if points[0]["train_views"] is None else "line"}
         for metric in ("cd", "iou"):

@@ -375,3 +375,17 @@ def test_compare_paper_sets_rows_side_by_side_on_the_categories_both_have(tmp_pa
     # against the floor, which has all three: the means over the three categories (1.4 / 4.0, 47.33 / 20)
     assert "| strobenet | canonical | 2 | 2 | 0.350 | 2.367 | yes (2 seeds) |" in ratios
     assert "| occnet-c (on laptop) | canonical | 2 | 2 | 0.250 | 2.500 |" in ratios
+
+
+def test_the_view_scaling_table_has_a_line_per_category_and_one_over_the_shared_ones(tmp_path):
+    path = _per_category_board(tmp_path)
+    for category, dataset, cds in (("laptop", "aa", (1.5, 0.6)), ("oven", "bb", (2.5, 1.0))):
+        for views, cd in zip((1, 3), cds, strict=True):
+            update_leaderboard(path, make_report("strobenet", views, 40.0 + views, cd, categories=(category,),
+                                                 dataset=dataset, train_views=2), tmp_path / f"s-{category}-{views}.json")
+    text = markdown(read_leaderboard(path))
+    # seeds 0 and 1 at 2 views (laptop 0.9 / 61, oven 1.3 / 51); eyeglasses has no 1- or 3-view point
+    assert "| strobenet | canonical | 2 | laptop | 1.50 / 41.00 | 0.90 / 61.00 | 0.60 / 43.00 |" in text
+    assert "| strobenet | canonical | 2 | oven | 2.50 / 41.00 | 1.30 / 51.00 | 1.00 / 43.00 |" in text
+    assert "| strobenet | canonical | 2 | laptop, oven | 2.00 / 41.00 | 1.10 / 56.00 | 0.80 / 43.00 |" in text
+    assert "| strobenet | canonical | 2 | eyeglasses |" not in text  # one point is no line
