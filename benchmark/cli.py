@@ -1,6 +1,5 @@
 """The ``benchmark``  command."""
 
-import re
 from pathlib import Path
 
 import click
@@ -414,11 +413,6 @@ def publish_command(reports):
         atomic_write_text(reports / "LEADERBOARD.md", "# Leaderboard\n\n" + markdown(board, current))
         atomic_write_text(reports / "PAPER.md", "# Our ratios beside the paper's\n\n" + compare_paper(board, current))
         page = write_html(board, reports, current)
-        # plots of groups that no longer exist (a group's name holds its datasets) would pile up in git
-        shown = set(re.findall(r"src='plots/([^']+)'", page.read_text()))
-        for old in (reports / "plots").glob("*.png"):
-            if old.name not in shown:
-                old.unlink()
         click.echo(f"{len(board['entries'])} entries: {reports / LEADERBOARD_NAME}, {reports / 'LEADERBOARD.md'}, "
                    f"{reports / 'PAPER.md'}, {page}")
 

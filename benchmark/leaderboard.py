@@ -352,11 +352,10 @@ def groups(board: dict) -> dict[tuple[str, tuple[str, ...], str | None], list[di
     return out
 
 
-def group_title(profile: str, datasets: str | tuple[str, ...], scored: str | None, entries: list[dict]) -> str:
+def group_title(profile: str, datasets: tuple[str, ...], scored: str | None, entries: list[dict]) -> str:
     """The heading of a group: "Profile `cpu`, dataset `abc`" (with several datasets, each with its
     categories), or for a fit scored on another dataset "Profile `cpu`, trained on procedural
     `abc`, tested on DIR (source ...) `def`"."""
-    datasets = (datasets,) if isinstance(datasets, str) else tuple(datasets)
     if len(datasets) == 1:
         named = f"dataset `{datasets[0]}`"
     else:
@@ -516,14 +515,7 @@ def view_scaling_table(entries: list[dict]) -> tuple[list[str], list[list[str]]]
         [f"{q} view{'s' if q > 1 else ''} CD / IoU" for q in counts]
     rows = []
     for (method, setting, train), by_views in sorted(lines.items(), key=lambda kv: (kv[0][1], str(kv[0]))):
-        variants = [_on_common_categories(by_views)]
-        if all("members" in e for e in by_views.values()):
-            every = ordered_categories(list(by_views.values()))
-            if len(every) > 1:
-                singles = [{q: restrict(e, [c]) for q, e in by_views.items() if c in e["categories"]} for c in every]
-                variants = [v for v in singles if len(v) > 1] + [v for v in variants if len(v) > 1 and
-                                                                 len(next(iter(v.values()))["categories"]) > 1]
-        for line in variants:
+        for line in _scaling_lines(by_views):
             cells = [method, setting, "-" if train is None else str(train),
                      ", ".join(next(iter(line.values()))["categories"])]
             for q in counts:
@@ -532,6 +524,20 @@ def view_scaling_table(entries: list[dict]) -> tuple[list[str], list[list[str]]]
                 cells.append(f"{_fmt(e['means']['cd'])} / {_fmt(e['means']['iou'])}{mark}" if e else "-")
             rows.append(cells)
     return header, rows
+
+
+def _scaling_lines(by_views: dict[int, dict]) -> list[dict[int, dict]]:
+    """The table lines of one (method, setting, trained on V): with rows of several categories
+    (:func:`combine_categories`), one per category that has two or more points and one over the
+    categories all points share when those are several; else the points as they are."""
+    every = ordered_categories(list(by_views.values()))
+    if len(every) == 1 or not all("members" in e for e in by_views.values()):
+        return [by_views]
+    lines = [{q: restrict(e, [c]) for q, e in by_views.items() if c in e["categories"]} for c in every]
+    shared = _on_common_categories(by_views)
+    if shared and len(next(iter(shared.values()))["categories"]) > 1:
+        lines.append(shared)
+    return [line for line in lines if len(line) > 1]
 
 
 def _on_common_categories(by_views: dict[int, dict]) -> dict[int, dict]:
@@ -791,8 +797,9 @@ def _curves(board: dict, folder: Path) -> list[tuple[Path, str]]:
 
 
 def write_html(board: dict, out_dir: Path, current: dict | None = None) -> Path:
-    """Write ``out_dir/index.html`` with the tables, plots (``out_dir/plots/*.png``) and the gallery of
-    the leaderboard runs' reconstruction PNGs in ``out_dir/gallery/``; returns the page's path."""
+    """Write ``out_dir/index.html`` with the tables, plots (``out_dir/plots/*.png``; those of groups
+    that no longer exist are removed) and the gallery of the leaderboard runs' reconstruction PNGs
+    in ``out_dir/gallery/``; returns the page's path."""
     out_dir = Path(out_dir)
     parts = ["<!doctype html><html><head><meta charset='utf-8'><title>StrobeNet toolkit benchmark</title>",
              "<style>body{font-family:sans-serif;margin:2em}table{border-collapse:collapse;margin:1em 0}"
@@ -802,6 +809,7 @@ def write_html(board: dict, out_dir: Path, current: dict | None = None) -> Path:
              f"{html.escape(UNITS_LINE)}</p>"]
     if not board["entries"]:
         parts.append("<p>No runs yet.</p>")
+    plotted: set[str] = set()
     for index, ((profile, datasets, scored), entries) in enumerate(groups(board).items()):
         title = html.escape(group_title(profile, datasets, scored, entries))
         parts.append("<h2>" + _code_spans(title) + "</h2>")
@@ -811,6 +819,7 @@ def write_html(board: dict, out_dir: Path, current: dict | None = None) -> Path:
         if any(e["stale"] for e in entries):
             parts.append(f"<p>{html.escape(STALE_LINE)}</p>")
         for name, caption in _plots(entries, out_dir / "plots", f"group{index}-{profile}-{'-'.join(datasets)}-{scored or 'own'}"):
+            plotted.add(name)
             parts.append(f"<figure><img src='plots/{html.escape(name)}'><figcaption>{html.escape(caption)}"
                          "</figcaption></figure>")
     for title, figures, width, nothing in (
@@ -823,6 +832,10 @@ def write_html(board: dict, out_dir: Path, current: dict | None = None) -> Path:
         if not figures:
             parts.append(f"<p>{nothing} (<code>benchmark run --gallery</code> writes them to <code>gallery/</code>).</p>")
     parts.append("</body></html>")
+    # plots of groups that no longer exist (a group's file name holds its datasets) would pile up
+    for old in (out_dir / "plots").glob("*.png"):
+        if old.name not in plotted:
+            old.unlink()
     page = out_dir / "index.html"
     tmp = page.with_name(f".{page.name}.tmp-{os.getpid()}")
     tmp.write_text("\n".join(parts))

@@ -21,6 +21,10 @@ import numpy as np
 LEVELS = (0.2, 0.3, 0.4, 0.5, 0.6, 0.7)
 
 
+def _sigmoid(logits: np.ndarray) -> np.ndarray:
+    return 1 / (1 + np.exp(-logits))
+
+
 def _iou(predicted: np.ndarray, truth: np.ndarray) -> float:
     union = np.logical_or(predicted, truth).sum()
     return float(np.logical_and(predicted, truth).sum() / union) if union else 1.0
@@ -53,16 +57,16 @@ def main(checkpoint, data, category, samples, split):
     own, other, volume, by_level = [], [], [], {level: [] for level in LEVELS}
     for k, item in enumerate(loaded):
         points, truth = item[fields[1]][-uniform:], item[fields[2]][-uniform:] > 0.5
-        logits = model.logits_for_code(codes[k], points)
-        inside = 1 / (1 + np.exp(-logits)) > model.level
+        probability = _sigmoid(model.logits_for_code(codes[k], points))
+        inside = probability > model.level
         own.append(_iou(inside, truth))
         volume.append(inside.sum() / max(truth.sum(), 1))
         for level in LEVELS:
-            by_level[level].append(_iou(1 / (1 + np.exp(-logits)) > level, truth))
+            by_level[level].append(_iou(probability > level, truth))
         shifted = [(k + s) % len(loaded) for s in range(len(loaded) // 2, len(loaded) // 2 + len(loaded))]
         j = next((j for j in shifted if instances[j] != instances[k]), None)
         if j is not None:
-            other.append(_iou(1 / (1 + np.exp(-model.logits_for_code(codes[j], points))) > model.level, truth))
+            other.append(_iou(_sigmoid(model.logits_for_code(codes[j], points)) > model.level, truth))
     click.echo(f"{model.name}, {len(loaded)} {split} samples, {model.num_views} view(s), level {model.level:.2f}; "
                f"IoU % on the {uniform} stored uniform {model.target} points:")
     click.echo(f"  own views' code          {100 * np.mean(own):6.2f}")

@@ -9,13 +9,13 @@ For evenly spaced test samples (the first ``--views`` of 6 stroboscopic views), 
 - ``predicted``: the union the model builds from its own stage-1 maps (what the benchmark scores);
 - ``true points``: the true canonical (NAOCS) points of the true foreground pixels, with the
   network's own per-pixel features at those pixels: a perfect stage 1, the same stage 2;
-- ``true points, part-mean features``: as above with every point's feature replaced by its
+- ``true points, view-mean features``: as above with every point's feature replaced by its
   view's mean feature, to see how much the per-pixel features carry.
 
 Printed: mean occupancy IoU (%) over the samples at the model's mesh level, on all stored points
 (mostly near the surface) and on the uniform ones alone (what the benchmark's IoU measures), and
-the IoU of a mean-shape floor on the same points (the training split's mean occupancy, on a 32^3 grid of the
-NOCS cube; stored samples only). A diagnostic behind the quality issue, not a benchmark metric.
+the IoU of the benchmark's mean-shape floor on the same points (``benchmark.mean_shape``, fitted
+on the training split). A diagnostic behind the quality issue, not a benchmark metric.
 """
 
 from __future__ import annotations
@@ -51,9 +51,7 @@ def main(model_path, data, category, samples, num_views, split):
     fields = ("rgb", "mask", "naocs", "occ_canonical_points", "occ_canonical_labels")
     items = MultiViewDataset(dataset, category, split, num_views, mode="stroboscope", occupancy_points=None,
                              seed=0, deterministic=True, fields=fields)
-    floor = _mean_occupancy(MultiViewDataset(dataset, category, "train", 1, mode="stroboscope",
-                                             occupancy_points=None, seed=0, deterministic=True,
-                                             fields=("occ_canonical_points", "occ_canonical_labels")))
+    floor = _mean_shape_floor(dataset, category)
     rows = []
     for index in [int(i * len(items) / samples) for i in range(min(samples, len(items)))]:
         item = items[index]
@@ -71,30 +69,34 @@ def main(model_path, data, category, samples, num_views, split):
         means = torch.stack([features[v][keep[v]].mean(0) for v in range(q)])[views]
         oracle_mean = model.occupancy_function(true_points, means, views, q)
         inside = [f(queries).numpy() > level for f in (predicted, oracle, oracle_mean)]
-        inside.append(floor(item["occ_canonical_points"]) > 0.5)
+        inside.append(floor(item["occ_canonical_points"]))
         rows.append([[_iou(p, truth), _iou(p[-uniform:], truth[-uniform:])] for p in inside])
     means = 100 * np.mean(rows, axis=0)
     click.echo(f"{len(rows)} {split} samples, {num_views} view(s), level {level:.2f}; occupancy IoU % on the stored "
                f"canonical samples (all of them; the {uniform} uniform ones alone, as the benchmark's IoU):")
-    for name, (every, alone) in zip(("predicted union", "true points", "true points, part-mean features",
-                                     "mean-shape floor (32^3 train mean)"), means, strict=True):
+    for name, (every, alone) in zip(("predicted union", "true points", "true points, view-mean features",
+                                     "mean-shape floor (the benchmark's)"), means, strict=True):
         click.echo(f"  {name:36s} {every:6.2f} {alone:6.2f}")
 
 
-def _mean_occupancy(items, resolution: int = 32):
-    """A function points (N, 3) -> the training items' mean occupancy in each point's cell of the NOCS cube."""
-    total, count = np.zeros((resolution,) * 3), np.zeros((resolution,) * 3)
-    for index in range(len(items)):
-        item = items[index]
-        cells = np.clip((item["occ_canonical_points"] * resolution).astype(int), 0, resolution - 1)
-        np.add.at(total, tuple(cells.T), item["occ_canonical_labels"])
-        np.add.at(count, tuple(cells.T), 1)
-    mean = np.divide(total, count, out=np.zeros_like(total), where=count > 0)
+def _mean_shape_floor(dataset, category: str):
+    """A function points (N, 3) -> inside (N,) of the benchmark's own mean-shape floor
+    (``benchmark.mean_shape.MeanShape``, fitted on the training split in a temporary folder):
+    its mean occupancy grid, trilinear between nodes, at its tuned level."""
+    import tempfile
 
-    def lookup(points: np.ndarray) -> np.ndarray:
-        cells = np.clip((points * resolution).astype(int), 0, resolution - 1)
-        return mean[tuple(cells.T)]
-    return lookup
+    from scipy.interpolate import RegularGridInterpolator
+
+    from benchmark.mean_shape import TIE_EPSILON, MeanShape, MeanShapeConfig
+    from benchmark.methods import TrainData
+
+    floor = MeanShape()
+    with tempfile.TemporaryDirectory() as folder:
+        floor.fit(TrainData(dataset, category, "canonical", None, 0, "cpu"), MeanShapeConfig(), folder)
+    low, high = floor.volume
+    axes = [np.linspace(low[i], high[i], floor.mean.shape[i]) for i in range(3)]
+    field = RegularGridInterpolator(axes, floor.mean, bounds_error=False, fill_value=0.0)
+    return lambda points: field(points) >= floor.level - TIE_EPSILON
 
 
 if __name__ == "__main__":

@@ -1,25 +1,16 @@
 """scripts/diagnose_occnet.py: an OccNet's IoU with its own views' code and with another
 instance's; runs on the smoke OccNet-F and prints IoUs in [0, 100]."""
 
-import importlib.util
 import re
-from pathlib import Path
 
 from click.testing import CliRunner
 
-SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "diagnose_occnet.py"
-
-
-def _script():
-    spec = importlib.util.spec_from_file_location("diagnose_occnet", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+from tests.script_loader import load_script
 
 
 def test_it_scores_own_and_another_instances_code(smoke_run):
     data, run = smoke_run
-    result = CliRunner().invoke(_script().main, ["--checkpoint", str(run / "checkpoint.pt"), "--data", str(data),
+    result = CliRunner().invoke(load_script("diagnose_occnet").main, ["--checkpoint", str(run / "checkpoint.pt"), "--data", str(data),
                                                  "--split", "train", "--samples", "4"])
     assert result.exit_code == 0, result.output
     assert result.output.startswith("occnet-f, 4 train samples, 2 view(s)")
@@ -31,7 +22,7 @@ def test_it_scores_own_and_another_instances_code(smoke_run):
 
 def test_one_instance_has_no_other_code(smoke_run):
     data, run = smoke_run
-    result = CliRunner().invoke(_script().main, ["--checkpoint", str(run / "checkpoint.pt"), "--data", str(data),
+    result = CliRunner().invoke(load_script("diagnose_occnet").main, ["--checkpoint", str(run / "checkpoint.pt"), "--data", str(data),
                                                  "--split", "test", "--samples", "2"])
     assert result.exit_code == 0, result.output
     assert "another instance's code     n/a (one instance)" in result.output

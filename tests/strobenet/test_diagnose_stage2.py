@@ -1,35 +1,26 @@
-"""scripts/diagnose_stage2.py: the fitted stage 2 scored on its own union, on the true points and on
-a training mean; runs on a smoke model and prints four IoUs in [0, 100]."""
+"""scripts/diagnose_stage2.py: the fitted stage 2 scored on its own union, on the true points and the
+benchmark's mean-shape floor on the same points; runs on a smoke model and prints four IoUs in [0, 100]."""
 
-import importlib.util
 import re
-from pathlib import Path
 
 from click.testing import CliRunner
 
-SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "diagnose_stage2.py"
-
-
-def _script():
-    spec = importlib.util.spec_from_file_location("diagnose_stage2", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+from tests.script_loader import load_script
 
 
 def test_it_scores_the_predicted_and_the_true_union(smoke_run, tiny_dataset):
-    result = CliRunner().invoke(_script().main, ["--model", str(smoke_run), "--data", str(tiny_dataset),
+    result = CliRunner().invoke(load_script("diagnose_stage2").main, ["--model", str(smoke_run), "--data", str(tiny_dataset),
                                                  "--samples", "2", "--views", "2"])
     assert result.exit_code == 0, result.output
     values = re.findall(r"^  (.+?)\s+(\d+\.\d\d) +(\d+\.\d\d)$", result.output, flags=re.M)
-    assert [name for name, _, _ in values] == ["predicted union", "true points", "true points, part-mean features",
-                                            "mean-shape floor (32^3 train mean)"]
+    assert [name for name, _, _ in values] == ["predicted union", "true points", "true points, view-mean features",
+                                            "mean-shape floor (the benchmark's)"]
     assert all(0 <= float(every) <= 100 and 0 <= float(alone) <= 100 for _, every, alone in values)
     assert result.output.startswith("2 test samples, 2 view(s)")
 
 
 def test_the_iou_helper_counts_overlap_over_union():
-    iou = _script()._iou
+    iou = load_script("diagnose_stage2")._iou
     import numpy as np
 
     assert iou(np.array([1, 1, 0, 0], bool), np.array([1, 0, 1, 0], bool)) == 1 / 3
