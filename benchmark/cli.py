@@ -4,6 +4,8 @@ from pathlib import Path
 
 import click
 
+from datagen.config import COMPRESSIONS, RenderConfig
+
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 100})
 def main():
@@ -45,8 +47,11 @@ def perf():
               help="JSON mapping the source assets' links/joints to the category's.")
 @click.option("--main-job-instances", type=click.IntRange(min=0), default=4, show_default=True,
               help="Instances of the timed scaled-down main job (20 poses x 8 views each); 0 skips it.")
+@click.option("--compression", type=click.Choice(COMPRESSIONS), default=RenderConfig.compression, show_default=True,
+              help="Image compression of both runs (datagen render --compression).")
 @click.option("--json", "as_json", is_flag=True, help="Print the figures as JSON.")
-def perf_datagen(category, instances, poses, views, workers, source, mapping, main_job_instances, as_json):
+def perf_datagen(category, instances, poses, views, workers, source, mapping, main_job_instances, compression,
+                 as_json):
     """Whole-pipeline vs bare-render views/s of datagen render at 320x240, in one run, then
     the whole-process views/s of a scaled-down main job.
 
@@ -55,6 +60,7 @@ def perf_datagen(category, instances, poses, views, workers, source, mapping, ma
       benchmark perf datagen
       benchmark perf datagen --source ~/partnet/laptop --category laptop --mapping laptop_map.json
       benchmark perf datagen --main-job-instances 0     # the small dataset only
+      benchmark perf datagen --compression shuffle-lzf  # another storage filter
     """
     import json
     import os
@@ -71,19 +77,20 @@ def perf_datagen(category, instances, poses, views, workers, source, mapping, ma
         instances = 4
     try:
         figures = datagen_perf(DatagenPerfConfig(category, instances, poses, views, workers=workers,
-                                                 source=source, mapping=mapping))
+                                                 source=source, mapping=mapping, compression=compression))
     except ValueError as error:  # unknown category, too few or broken source assets
         raise click.UsageError(str(error)) from None
     if main_job_instances and source is None:
         from benchmark.perf import MainJobPerfConfig, main_job_perf
 
-        figures["main_job"] = main_job_perf(MainJobPerfConfig(category, main_job_instances, workers=workers))
+        figures["main_job"] = main_job_perf(MainJobPerfConfig(category, main_job_instances, workers=workers,
+                                                              compression=compression))
     if as_json:
         click.echo(json.dumps(figures, indent=2))
         return
     what = f"{figures['instances']} assets from {source}" if source else "procedural"
     click.echo(f"datagen perf: {category} ({what}), {figures['views']} views at 320x240, {workers} workers, "
-               f"{os.cpu_count()} CPUs")
+               f"{os.cpu_count()} CPUs, {compression}")
     click.echo(f"  whole pipeline        {figures['pipeline_views_per_s']:8.1f} views/s  ({figures['wall_s']:.1f} s wall)")
     click.echo(f"  steady state          {figures['steady_views_per_s']:8.1f} views/s  (without start-up and planning; "
                f"{figures['steady_over_bare']:.2f} of bare)")

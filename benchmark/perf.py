@@ -22,13 +22,16 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from datagen.config import RenderConfig
+
 
 @dataclass(frozen=True)
 class DatagenPerfConfig:
     """category; instances (train; None = every usable asset of ``source``) and poses/views per
     instance; resolution (pixels); worker processes; source: a folder of asset folders (one URDF
     each, as for ``datagen render --source``; None = procedural assets) and mapping: the JSON file
-    mapping their links/joints to the category's (None = each asset's own / automatic)."""
+    mapping their links/joints to the category's (None = each asset's own / automatic); compression:
+    the image arrays' (``datagen.config.COMPRESSIONS``)."""
 
     category: str = "oven"
     instances: int | None = 4
@@ -39,6 +42,7 @@ class DatagenPerfConfig:
     workers: int = 2
     source: str | None = None
     mapping: str | None = None
+    compression: str = RenderConfig.compression
 
 
 def source_category(folder: str | Path) -> str | None:
@@ -62,13 +66,12 @@ def source_category(folder: str | Path) -> str | None:
 
 def datagen_perf(config: DatagenPerfConfig, out: Path | None = None) -> dict:
     """Render the benchmark dataset into ``out`` (a temporary folder by default); returns the figures."""
-    from datagen.config import RenderConfig
     from datagen.render.job import run
 
     render_config = RenderConfig(
         categories=(config.category,), poses=config.poses, views=config.views, train_instances=config.instances,
         test_instances=0, width=config.width, height=config.height, instances_per_shard=1,
-        source=config.source, mapping=config.mapping)
+        source=config.source, mapping=config.mapping, compression=config.compression)
     load_start = os.getloadavg()[0]
     with tempfile.TemporaryDirectory(prefix="datagen-perf-") as tmp:
         target = Path(out) if out else Path(tmp) / "data"
@@ -121,7 +124,7 @@ def datagen_perf(config: DatagenPerfConfig, out: Path | None = None) -> dict:
 class MainJobPerfConfig:
     """The main job, ``datagen render --category oven --poses 20 --views 8``, scaled down to
     ``instances`` (the last one in the test split, as the main job has both); resolution;
-    worker processes."""
+    worker processes; image compression."""
 
     category: str = "oven"
     instances: int = 4
@@ -130,6 +133,7 @@ class MainJobPerfConfig:
     width: int = 320
     height: int = 240
     workers: int = 2
+    compression: str = RenderConfig.compression
 
 
 def main_job_perf(config: MainJobPerfConfig) -> dict:
@@ -141,7 +145,8 @@ def main_job_perf(config: MainJobPerfConfig) -> dict:
         command = [sys.executable, "-m", "datagen.cli", "render", "--category", config.category,
                    "--poses", str(config.poses), "--views", str(config.views), "--instances", str(train),
                    "--test-instances", str(test), "--resolution", f"{config.width}x{config.height}",
-                   "--workers", str(config.workers), "--out", str(Path(tmp) / "data"), "--no-progress"]
+                   "--workers", str(config.workers), "--compression", config.compression,
+                   "--out", str(Path(tmp) / "data"), "--no-progress"]
         start = time.perf_counter()
         done = subprocess.run(command, capture_output=True, text=True)
         wall = time.perf_counter() - start

@@ -9,7 +9,7 @@ from pathlib import Path
 import click
 
 from datagen.cli_common import split_names, user_errors
-from datagen.config import COMPRESSION_FILTERS
+from datagen.config import COMPRESSIONS
 
 #: Axis names for --up / --front (as in manifests/categories: orientation.up / front).
 AXIS_CHOICES = ("+x", "-x", "+y", "-y", "+z", "-z")
@@ -127,8 +127,9 @@ def _check_backend_installed(ctx, param, value):
 @click.option("--antialias/--no-antialias", default=None,
               help="4x MSAA colour (pyrender; a second draw per view, ~1.7x the render time); depth, masks, "
                    "part ids and NOCS stay centre-sampled [default: off].")
-@click.option("--compression", type=click.Choice(list(COMPRESSION_FILTERS)),
-              help="HDF5 filters of the image arrays (datagen.config.COMPRESSION_FILTERS) [default: shuffle-lzf].")
+@click.option("--compression", type=click.Choice(COMPRESSIONS),
+              help="HDF5 filters of the image arrays (datagen.config.COMPRESSIONS; blosc-* need "
+                   "`import hdf5plugin` in a plain h5py reader) [default: blosc-lz4].")
 @click.option("--source", type=click.Path(exists=True),
               help="Real URDF assets: a .urdf file, an asset folder (e.g. PartNet-Mobility), or a folder of them.")
 @click.option("--mapping", type=click.Path(exists=True, dir_okay=False),

@@ -10,25 +10,46 @@ from __future__ import annotations
 
 import hashlib
 import json
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
 FORMAT_VERSION = "1.0"
 
-#: ``RenderConfig.compression`` -> h5py filters of the image arrays (one chunk per view); every one
-#: is built into h5py (lzf is h5py's own filter: outside Python, HDF5 tools need its plugin; gzip
-#: and shuffle are standard HDF5). Measured on oven views at 320x240 (write ms / kB per view,
-#: 1613 kB raw): none 0.7 / 1613, lzf 2.5 / 269, shuffle-lzf 2.7 / 187, gzip (level 4) 7.0 / 179,
-#: shuffle-gzip1 4.5 / 151; szip (built in too) 2.7 / 414 was left out. Shuffle regroups the bytes of
+#: ``RenderConfig.compression`` names, each a set of HDF5 filters of the image arrays (one chunk
+#: per view; :func:`image_filters` gives h5py's arguments). Measured on oven views at 320x240
+#: (write / read ms per view, kB per view, one process, 1613 kB raw; 2026-12-21): blosc-lz4
+#: 1.1 / 0.6 / 175, blosc-zstd1 2.6 / 1.6 / 138, shuffle-lzf 4.6 / 3.1-7.5 / 185, lzf 6.5 / 3.1 /
+#: 266, shuffle-gzip1 5.9 / 2.6 / 149, none 0.9 / 0.6 / 1613; also tried: Blosc's blosclz (1.9 ms,
+#: 172 kB), lz4hc (2.8 ms, 169 kB) and lz4 at level 9 (1.3 ms, 170 kB), Blosc2 with lz4 (2.4 ms,
+#: 184 kB), bitshuffle + lz4 (1.8 ms, 244 kB), szip (2.7 ms, 414 kB). Shuffle regroups the bytes of
 #: the float arrays (depth, NOCS, NAOCS) so that their mostly-equal high bytes compress; it does
-#: nothing to uint8 arrays.
-COMPRESSION_FILTERS = {
+#: nothing to uint8 arrays. Blosc (filter 32001) comes from ``hdf5plugin``, which every reader of
+#: this package imports; plain h5py needs ``import hdf5plugin`` first, HDF5 tools outside Python
+#: its plugin (e.g. Debian's hdf5-filter-plugin-blosc-serial). lzf is h5py's own filter (outside
+#: Python, HDF5's lzf plugin); shuffle and gzip are standard HDF5.
+COMPRESSIONS = ("blosc-lz4", "blosc-zstd1", "shuffle-lzf", "lzf", "shuffle-gzip1", "gzip", "none")
+_BUILT_IN_FILTERS = {
     "shuffle-lzf": {"compression": "lzf", "shuffle": True},
     "lzf": {"compression": "lzf"},
     "shuffle-gzip1": {"compression": "gzip", "compression_opts": 1, "shuffle": True},
     "gzip": {"compression": "gzip"},
     "none": {},
 }
+_BLOSC = {"blosc-lz4": ("lz4", 5), "blosc-zstd1": ("zstd", 1)}  # codec, level; byte shuffle
+
+
+def image_filters(compression: str) -> Mapping:
+    """h5py ``create_dataset`` keyword arguments of the compression named ``compression``
+    (:data:`COMPRESSIONS`)."""
+    if compression in _BLOSC:
+        import hdf5plugin  # the filter's library, imported (with h5py) only when a dataset is written
+
+        codec, level = _BLOSC[compression]
+        return hdf5plugin.Blosc(cname=codec, clevel=level, shuffle=hdf5plugin.Blosc.SHUFFLE)
+    if compression not in _BUILT_IN_FILTERS:
+        raise ValueError(f"Unknown compression {compression!r}. Valid values are: {', '.join(COMPRESSIONS)}")
+    return _BUILT_IN_FILTERS[compression]
 
 #: Version of the procedural geometry, part of every config hash so that a cached dataset is never
 #: reused across a change of what the generators build. Bump it whenever a generator, or the
@@ -85,7 +106,7 @@ class RenderConfig:
     mapping: str | None = None
     derived_category: dict | None = None   # a category table derived from a --source URDF (no --category)
     instances_per_shard: int = 4
-    compression: str = "shuffle-lzf"   # a key of COMPRESSION_FILTERS
+    compression: str = "blosc-lz4"     # one of COMPRESSIONS
     # 4x MSAA colour (pyrender only): a second, shaded draw per view, about 1.7x the render time;
     # depth, masks, part ids and NOCS/NAOCS stay centre-sampled and identical either way
     antialias: bool = False
@@ -100,9 +121,8 @@ class RenderConfig:
             value = getattr(self, name)
             if value is not None and value < 0:
                 raise ValueError(f"{name} must be >= 0, got {value}")
-        if self.compression not in COMPRESSION_FILTERS:
-            raise ValueError(f"Unknown compression {self.compression!r}. Valid values are: "
-                             f"{', '.join(COMPRESSION_FILTERS)}")
+        if self.compression not in COMPRESSIONS:
+            raise ValueError(f"Unknown compression {self.compression!r}. Valid values are: {', '.join(COMPRESSIONS)}")
         if self.antialias and self.renderer != "pyrender":
             raise ValueError(f"antialias is a pyrender option, got renderer {self.renderer!r}")
         if not self.categories:

@@ -12,7 +12,11 @@ Two methods, chosen per part when it is prepared:
   bodies' bounding boxes do not overlap (every procedural part): exact there,
   and ~10x faster than the winding number on thin parts where most noisy samples
   sit close to the surface (measured: 37 ms vs 490 ms for 32k points on a laptop,
-  identical labels).
+  identical labels). Rays are cast only for points near the surface: a grid over
+  the part (:class:`_RegionGrid`, made once) labels every point in a cell that
+  no triangle's bounding box touches by its connected region of such cells, each
+  region labelled by one ray test (the surface cannot pass between two points of
+  one region, so their parity is the same).
 - **|generalised winding number| > 0.5** otherwise, on the part cleaned once
   (:func:`clean_soup`). Real PartNet-Mobility parts are soups of many
   double-sided, open, overlapping, inconsistently oriented pieces: the raw
@@ -34,6 +38,7 @@ from dataclasses import dataclass
 import igl
 import numpy as np
 import trimesh
+from scipy import ndimage
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
@@ -56,9 +61,19 @@ FLAT_TOLERANCE = 1e-6
 #: Prepared parts kept for repeated :func:`inside` / :func:`inside_parts` calls on the same meshes
 #: (a 2e5-triangle part's hierarchy takes ~0.3 s to build and tens of MB).
 CACHE_SIZE = 8
+#: Cells per axis of a parity part's region grid (:class:`_RegionGrid`): finer cells leave fewer
+#: points to the rays near the surface but cost more to make (made once per part). Measured on
+#: oven parts (0.4-1.3k triangles; 36,864 points per pose, half of them near the surface): 32, 48
+#: and 64 cells: 18.5, 14.2 and 12.8 ms per pose against 30 with every point cast (14, 27 and 30 ms to
+#: make per instance; laptop 9.9 / 7.5 / 7.9 against 14-17, eyeglasses 13.6 / 14.2 / 14.4 against
+#: 20-23), labels identical on 983,040 points per category.
+GRID_CELLS = 48
 #: trimesh's fixed parity-ray direction, rotated with the points into a part's frame so that a
 #: posed part casts geometrically the same rays as the posed mesh would.
 PARITY_DIRECTION = np.array([0.4395064455, 0.617598629942, 0.652231566745])
+#: Margin of a triangle's box in the region grid, in cells: far above float64 rounding of the cell
+#: index, far below a cell.
+_GRID_MARGIN = 1e-6
 
 
 def _check_points(points) -> np.ndarray:
@@ -153,6 +168,48 @@ def _parity_is_exact(mesh: trimesh.Trimesh) -> bool:
     return int(overlap.sum()) == len(boxes)  # only each box with itself
 
 
+class _RegionGrid:
+    """Which points of a closed part need a ray test, and the label of those that do not.
+
+    A ``cells``^3 grid over the part's bounding box (its own frame); a cell is *near* the
+    surface where the bounding box of any triangle touches it (closed cells, with a margin of
+    :data:`_GRID_MARGIN` cells, so that a triangle on the plane between two cells marks both).
+    The other cells form face-connected regions that no triangle enters or touches, so the
+    inside label is constant over each region (for a closed surface, parity changes only across
+    it); one ray test at a cell centre labels a whole region.
+
+    Hand-made: no library here labels points by regions of a surface-free grid (trimesh's voxels
+    fill a solid, scipy's ``ndimage.label`` only finds the regions).
+    """
+
+    def __init__(self, triangles: np.ndarray, bounds: np.ndarray, cells: int, label_points):
+        self.low = bounds[0]
+        self.cells = cells
+        extent = bounds[1] - bounds[0]
+        self.size = np.where(extent > 0, extent, 1.0) / cells
+        lo = np.floor((triangles.min(axis=1) - self.low) / self.size - _GRID_MARGIN).astype(np.int64)
+        hi = np.floor((triangles.max(axis=1) - self.low) / self.size + _GRID_MARGIN).astype(np.int64)
+        lo, hi = lo.clip(0, cells - 1), hi.clip(0, cells - 1) + 1  # half-open cell ranges per triangle
+        # Mark every triangle's box of cells at once: +-1 at its 8 corners, then a prefix sum per axis.
+        count = np.zeros((cells + 1,) * 3, np.int32)
+        for corner in range(8):
+            pick = [(corner >> axis) & 1 for axis in range(3)]
+            index = tuple(np.where(pick[axis], hi[:, axis], lo[:, axis]) for axis in range(3))
+            np.add.at(count, index, (-1) ** sum(pick))
+        near = count.cumsum(0).cumsum(1).cumsum(2)[:cells, :cells, :cells] > 0
+        self.region, regions = ndimage.label(~near)  # 0 = near the surface, 1..regions
+        first = np.unique(self.region.ravel(), return_index=True)[1][1:] if regions else np.zeros(0, np.int64)
+        centres = self.low + (np.stack(np.unravel_index(first, near.shape), axis=1) + 0.5) * self.size
+        self.inside = np.concatenate([[False], label_points(centres)]) if regions else np.zeros(1, bool)
+
+    def lookup(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(labels (N,) bool, exact (N,) bool: the points left to a ray test) of ``points`` (N, 3)
+        in the grid's box (part frame)."""
+        index = np.floor((points - self.low) / self.size).astype(np.int64).clip(0, self.cells - 1)
+        region = self.region[index[:, 0], index[:, 1], index[:, 2]]
+        return self.inside[region], region == 0
+
+
 class PartInside:
     """The inside test of one part mesh, prepared once in the mesh's own frame.
 
@@ -170,6 +227,7 @@ class PartInside:
         self.bounds = own.bounds.copy()
         if _parity_is_exact(own):
             self.method, self.mesh, self.bvh = "parity", own, None  # bvh: built if a ray is ambiguous
+            self.grid = None  # made on the first query
             return
         # Every piece is turned outward, even in a closed, consistently wound mesh: an inverted piece
         # overlapping another is far more common in real assets than a cavity modelled as an
@@ -184,7 +242,8 @@ class PartInside:
         self.bvh.init(clean_vertices, clean_faces, WINDING_ORDER)
 
     def _parity(self, points: np.ndarray, direction: np.ndarray) -> np.ndarray:
-        """Ray parity in the part's frame, rays cast both ways along ``direction``.
+        """Ray parity in the part's frame, rays cast both ways along ``direction``, for the points
+        the region grid leaves to a ray test (the others take their region's label).
 
         Hand-made after ``trimesh.ray.ray_util.contains_points`` (same rays, same rule) because
         trimesh re-casts a ray whose two directions disagree in an unseeded random direction, or,
@@ -196,7 +255,19 @@ class PartInside:
         near = np.all((points >= self.bounds[0]) & (points <= self.bounds[1]), axis=1)
         if not near.any():
             return result
-        origins = points[near]
+        if self.grid is None:
+            self.grid = _RegionGrid(self.mesh.triangles, self.bounds, GRID_CELLS,
+                                    lambda centres: self._cast(centres, PARITY_DIRECTION))
+        labels, exact = self.grid.lookup(points[near])
+        if exact.any():
+            labels[exact] = self._cast(points[near][exact], direction)
+        result[near] = labels
+        return result
+
+    def _cast(self, origins: np.ndarray, direction: np.ndarray) -> np.ndarray:
+        """(N,) bool: ray parity of ``origins`` (N, 3) inside the part's box (see :meth:`_parity`)."""
+        if len(origins) == 0:
+            return np.zeros(0, dtype=bool)
         directions = np.tile(direction, (len(origins), 1))
         _, index_ray = self.mesh.ray.intersects_id(np.vstack([origins, origins]),
                                                    np.vstack([directions, -directions]), multiple_hits=True)
@@ -212,8 +283,7 @@ class PartInside:
                               np.ascontiguousarray(self.mesh.faces, dtype=np.int64), WINDING_ORDER)
             w = self.bvh.winding_number(np.ascontiguousarray(origins[broken]), WINDING_ACCURACY)
             labels[broken] = np.abs(w) > WINDING_THRESHOLD
-        result[near] = labels
-        return result
+        return labels
 
     def __call__(self, points: np.ndarray, pose: np.ndarray | None = None) -> np.ndarray:
         """(N,) bool: inside the part at ``points`` (N, 3) float64.

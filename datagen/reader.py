@@ -31,6 +31,7 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 import h5py
+import hdf5plugin  # noqa: F401  (registers the Blosc filter that blosc-* datasets are stored with)
 import numpy as np
 
 from datagen.frames import JointLabel, NocsFrame

@@ -25,6 +25,7 @@ from multiprocessing import get_context
 from pathlib import Path
 
 import h5py
+import hdf5plugin  # noqa: F401  (registers the Blosc filter that blosc-* datasets are stored with)
 import numpy as np
 import trimesh
 

@@ -74,8 +74,8 @@ class Appearance:
 class RenderedView:
     """rgb (H, W, 3) uint8; depth (H, W) float32 z-depth metres; part_ids (H, W) uint8 (0 = background).
 
-    nocs / naocs: (H, W, 3) float32 NOCS and NAOCS maps (0 on background), from backends that
-    draw them (asked for with the NOCS transforms); None where the caller must make them from
+    nocs / naocs: (H, W, 3) NOCS and NAOCS maps (0 on background; float32, or the ``maps_dtype``
+    asked for), from backends that draw them (asked for with the NOCS transforms); None where the caller must make them from
     depth and part ids (:func:`datagen.nocs.nocs_maps`).
     """
 

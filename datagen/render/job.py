@@ -30,13 +30,14 @@ from multiprocessing import get_context
 from pathlib import Path
 
 import h5py
+import hdf5plugin  # noqa: F401  (registers the Blosc filter that blosc-* datasets are stored with)
 import numpy as np
 
 from datagen import __version__
 from datagen.articulated import ArticulatedObject
 from datagen.categories import Category, get_category
 from datagen.collisions import CollisionProbe
-from datagen.config import COMPRESSION_FILTERS, FORMAT_VERSION, GEOMETRY_VERSION, RenderConfig
+from datagen.config import FORMAT_VERSION, GEOMETRY_VERSION, RenderConfig, image_filters
 from datagen.frames import joint_labels, nocs_frame, part_motions
 from datagen.nocs import nocs_maps
 from datagen.occupancy import OccupancyShape
@@ -375,7 +376,7 @@ def _renderer(config: RenderConfig):
 
 def _create(group: h5py.Group, name: str, shape, dtype, config: RenderConfig, chunks=None):
     """A dataset; chunked ones (the images) with the filters of ``config.compression``."""
-    filters = COMPRESSION_FILTERS[config.compression] if chunks else {}
+    filters = image_filters(config.compression) if chunks else {}
     return group.create_dataset(name, shape=shape, dtype=dtype, chunks=chunks, **filters)
 
 
@@ -497,7 +498,8 @@ def render_instance(h5: h5py.File, ref: InstanceRef, config: RenderConfig, volum
             view_seed = derive_seed(*seed_keys, "view", t, v)
             view = sample_view(np.random.default_rng(view_seed), category, obj, frame, pose, W, H, config.scene)
             t1 = time.perf_counter()
-            out = renderer.render(part_poses, view.camera, view.appearance, nocs_from_world, naocs_from_nocs)
+            out = renderer.render(part_poses, view.camera, view.appearance, nocs_from_world, naocs_from_nocs,
+                                  maps_dtype=np.float16)  # the stored dtype, converted by the readback
             t2 = time.perf_counter()
             mask = out.part_ids > 0
             if out.nocs is None:  # a backend without NOCS targets: back-project its depth

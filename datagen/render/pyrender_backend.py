@@ -31,6 +31,7 @@ per view without re-uploading.
 
 from __future__ import annotations
 
+import ctypes
 import os
 import time
 from pathlib import Path
@@ -52,6 +53,7 @@ if not hasattr(np, "infty"):  # pyrender 0.1.45 uses the alias removed in numpy 
 import pyrender  # noqa: E402
 import trimesh  # noqa: E402
 from OpenGL import GL  # noqa: E402
+from OpenGL.raw.GL.VERSION.GL_1_0 import glReadPixels as _raw_read_pixels  # noqa: E402
 from pyrender.constants import MAX_N_LIGHTS, ProgramFlags, RenderFlags  # noqa: E402
 from pyrender.shader_program import ShaderProgram  # noqa: E402
 
@@ -64,6 +66,11 @@ SAMPLE_COUNTS = (1, 4)
 _ZEROS, _ONE = np.zeros(4, np.float32), np.ones(1, np.float32)
 #: The render targets: colour (RGBA8), z-depth + part id (RG32F), NOCS and NAOCS (RGBA32F, read
 #: as RGB: a packed readback converts to float16 2.5x faster than channels picked out of RGBA).
+#: NOCS and NAOCS come back as float32 or, converted by the readback itself, float16 (the stored
+#: dtype): bit-identical to numpy's rounding of the float32 maps (measured: 44.2M values of 96
+#: oven views at 320x240) and 1.6 ms per view faster than numpy's cast of both maps. Not float16
+#: targets: llvmpipe writes those rounding differently (10% of values one unit in the last place off).
+MAP_DTYPES = {np.dtype(np.float32): GL.GL_FLOAT, np.dtype(np.float16): GL.GL_HALF_FLOAT}
 _ALL_TARGETS = (GL.GL_COLOR_ATTACHMENT0, GL.GL_COLOR_ATTACHMENT1, GL.GL_COLOR_ATTACHMENT2, GL.GL_COLOR_ATTACHMENT3)
 _TARGET_FORMATS = (GL.GL_RGBA8, GL.GL_RG32F, GL.GL_RGBA32F, GL.GL_RGBA32F)
 # Appended to pyrender's mesh.vert after its ``main`` is renamed ``pyrender_main``.
@@ -250,7 +257,7 @@ class _TargetRenderer(pyrender.Renderer):
     # ----------------------------------------------------------------- drawing
     def draw_targets(self, view: np.ndarray, projection: np.ndarray, camera_position: np.ndarray,
                      lights: list[tuple[np.ndarray, np.ndarray, float]], ambient, background,
-                     parts: list[dict], targets: dict) -> tuple[np.ndarray, ...]:
+                     parts: list[dict], targets: dict, maps_dtype=np.float32) -> tuple[np.ndarray, ...]:
         """Draw the loaded parts into the render targets and read them back.
 
         view (4, 4) world -> OpenGL camera; projection (4, 4); lights: (unit direction the
@@ -258,7 +265,7 @@ class _TargetRenderer(pyrender.Renderer):
         parts: per loaded part its uniforms (``M``, ``naocs_from_camera``, ``target_part`` and
         the material's); targets: the other uniforms of the geometry targets.
         Returns new arrays, row 0 at the bottom (GL order): rgb (H, W, 3) uint8, z-depth and
-        part id (H, W) float32, NOCS and NAOCS (H, W, 3) float32.
+        part id (H, W) float32, NOCS and NAOCS (H, W, 3) ``maps_dtype`` (float32 or float16).
         """
         if len(lights) > MAX_N_LIGHTS:
             raise ValueError(f"at most {MAX_N_LIGHTS} lights, got {len(lights)}")
@@ -300,7 +307,7 @@ class _TargetRenderer(pyrender.Renderer):
             GL.glDrawBuffers(1, _ALL_TARGETS[:1])
             w, h = self.viewport_width, self.viewport_height
             GL.glBlitFramebuffer(0, 0, w, h, 0, 0, w, h, GL.GL_COLOR_BUFFER_BIT, GL.GL_NEAREST)
-        return self._read_targets()
+        return self._read_targets(maps_dtype)
 
     @staticmethod
     def _clear_geometry() -> None:
@@ -323,18 +330,20 @@ class _TargetRenderer(pyrender.Renderer):
             primitive._unbind()
         GL.glUseProgram(0)
 
-    def _read_targets(self) -> tuple[np.ndarray, ...]:
+    def _read_targets(self, maps_dtype=np.float32) -> tuple[np.ndarray, ...]:
         w, h = self.viewport_width, self.viewport_height
         GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, self._fbo)
         GL.glPixelStorei(GL.GL_PACK_ALIGNMENT, 1)
         rgb = np.empty((h, w, 3), np.uint8)
         depth, part = np.empty((h, w), np.float32), np.empty((h, w), np.float32)
-        nocs, naocs = np.empty((h, w, 3), np.float32), np.empty((h, w, 3), np.float32)
+        nocs, naocs = np.empty((h, w, 3), maps_dtype), np.empty((h, w, 3), maps_dtype)
+        maps = MAP_DTYPES[np.dtype(maps_dtype)]
         for attachment, array, fmt, kind in ((0, rgb, GL.GL_RGB, GL.GL_UNSIGNED_BYTE), (1, depth, GL.GL_RED, GL.GL_FLOAT),
-                                             (1, part, GL.GL_GREEN, GL.GL_FLOAT), (2, nocs, GL.GL_RGB, GL.GL_FLOAT),
-                                             (3, naocs, GL.GL_RGB, GL.GL_FLOAT)):
+                                             (1, part, GL.GL_GREEN, GL.GL_FLOAT), (2, nocs, GL.GL_RGB, maps),
+                                             (3, naocs, GL.GL_RGB, maps)):
             GL.glReadBuffer(_ALL_TARGETS[attachment])
-            GL.glReadPixels(0, 0, w, h, fmt, kind, array.ctypes.data)
+            # the raw call: PyOpenGL 3.1.0's wrapper has no array type for GL_HALF_FLOAT
+            _raw_read_pixels(0, 0, w, h, fmt, kind, ctypes.c_void_p(array.ctypes.data))
         return rgb, depth, part, nocs, naocs
 
 
@@ -377,12 +386,15 @@ class PyrenderRenderer:
         self._loaded = True
 
     def render(self, part_poses: np.ndarray, camera: Camera, appearance: Appearance,
-               nocs_from_world: np.ndarray | None = None, naocs_from_nocs: np.ndarray | None = None) -> RenderedView:
+               nocs_from_world: np.ndarray | None = None, naocs_from_nocs: np.ndarray | None = None,
+               maps_dtype=np.float32) -> RenderedView:
         """Render the loaded object with part ``part_poses`` (P, 4, 4) object-at-zero -> world.
 
         With ``nocs_from_world`` (4, 4: world -> posed NOCS frame) and ``naocs_from_nocs``
         ((P + 1, 4, 4) per part id, posed NOCS -> canonical articulation; index 0 unused) the
-        view also holds the NOCS and NAOCS maps (as :func:`datagen.nocs.nocs_maps` defines them).
+        view also holds the NOCS and NAOCS maps (as :func:`datagen.nocs.nocs_maps` defines them),
+        in ``maps_dtype``: float32, or float16 rounded as numpy rounds the float32 maps
+        (:data:`MAP_DTYPES`).
         """
         if not self._loaded:
             raise RuntimeError("call load() with the object's part meshes before render()")
@@ -410,7 +422,7 @@ class PyrenderRenderer:
                   "target_rows": float(self.height)}
         rgb, depth, part, nocs, naocs = self._renderer._renderer.draw_targets(
             view, projection, camera.camera_to_world[:3, 3], lights, appearance.ambient,
-            (*appearance.background, 1.0), parts, shared)
+            (*appearance.background, 1.0), parts, shared, maps_dtype)
         # GL rows run bottom-up
         out = RenderedView(rgb=np.ascontiguousarray(rgb[::-1]), depth=np.ascontiguousarray(depth[::-1]),
                            part_ids=part[::-1].astype(np.uint8))

@@ -182,11 +182,12 @@ class SapienRenderer:
         self._part_lut[ids] = np.arange(1, len(ids) + 1, dtype=np.uint8)
 
     def render(self, part_poses: np.ndarray, camera: Camera, appearance: Appearance,
-               nocs_from_world: np.ndarray | None = None, naocs_from_nocs: np.ndarray | None = None) -> RenderedView:
+               nocs_from_world: np.ndarray | None = None, naocs_from_nocs: np.ndarray | None = None,
+               maps_dtype=np.float32) -> RenderedView:
         """Render the loaded object with part ``part_poses`` (P, 4, 4) object-at-zero -> world.
 
-        No NOCS targets here: the NOCS transforms are accepted and unused (the view's ``nocs``
-        stays None and the caller back-projects the exact depth)."""
+        No NOCS targets here: the NOCS transforms and ``maps_dtype`` are accepted and unused (the
+        view's ``nocs`` stays None and the caller back-projects the exact depth)."""
         if not self._parts:
             raise RuntimeError("call load() with the object's part meshes before render()")
         if (camera.width, camera.height) != (self.width, self.height):

@@ -299,3 +299,50 @@ def test_prepared_inside_tests_are_freed_before_exit():
     )
     done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
     assert done.returncode == 0 and "leaked" not in done.stderr, done.stderr
+
+
+def _cup(outer=(0.8, 0.6, 0.5), wall=0.04):
+    """A closed box with a box-shaped cavity open at +z (one body, a region of outside air inside
+    its bounding box), and its analytic inside test."""
+    import manifold3d
+
+    outer = np.asarray(outer)
+    inner = outer - 2 * wall
+    solid = manifold3d.Manifold.cube(tuple(outer), center=True) - manifold3d.Manifold.cube(
+        (inner[0], inner[1], outer[2]), center=True).translate((0.0, 0.0, wall))
+    mesh = solid.to_mesh()
+    part = trimesh.Trimesh(np.asarray(mesh.vert_properties)[:, :3], np.asarray(mesh.tri_verts))
+
+    def truth(points):
+        in_outer = np.all(np.abs(points) < outer / 2, axis=1)
+        in_cavity = np.all(np.abs(points[:, :2]) < inner[:2] / 2, axis=1) & (points[:, 2] > -outer[2] / 2 + wall)
+        return in_outer & ~in_cavity
+
+    return part, truth
+
+
+def test_region_grid_labels_equal_the_ray_test_and_cast_few_rays(monkeypatch):
+    """The grid labels points far from the surface by their region (one ray each region): the same
+    labels as casting every point, and most uniform points need no ray at all."""
+    from datagen.occupancy import PartInside
+
+    part, truth = _cup()
+    test = PartInside(part)
+    assert test.method == "parity"
+    rng = np.random.default_rng(3)
+    surface, _ = sample_surface(part, 6000, rng)
+    points = np.concatenate([rng.uniform(-0.5, 0.5, (20000, 3)), surface + rng.normal(size=surface.shape) * 0.01])
+    cast = []
+    original = PartInside._cast
+    monkeypatch.setattr(PartInside, "_cast", lambda self, origins, d: cast.append(len(origins)) or original(self, origins, d))
+    labels = test(points)
+    every = original(test, points, np.array([0.4395064455, 0.617598629942, 0.652231566745]))
+    assert np.array_equal(labels, every)
+    assert np.array_equal(labels, truth(points))  # the cup's cavity is outside, its walls inside
+    assert labels.any() and not labels.all()
+    in_box = np.all((points >= test.bounds[0]) & (points <= test.bounds[1]), axis=1).sum()
+    regions, query = cast[0], cast[1]  # the regions' cell centres first, then the points near the surface
+    assert regions < 20 and query < 0.6 * in_box
+    posed = np.eye(4)
+    posed[:3, 3] = (0.3, -0.2, 0.1)
+    assert np.array_equal(test(points + posed[:3, 3], posed), labels)  # the same grid in any pose

@@ -1,12 +1,15 @@
 """End-to-end tests of ``datagen render`` on the analytic box_lid category."""
 
 import json
+import os
+import subprocess
+import sys
 
 import h5py
 import numpy as np
 import pytest
 
-from datagen.config import COMPRESSION_FILTERS
+from datagen.config import COMPRESSIONS, RenderConfig, image_filters
 from datagen.frames import NocsFrame
 from datagen.kinematics import joint_motion
 from datagen.render.job import _pool_units, plan_dataset, run
@@ -211,18 +214,27 @@ def uncompressed(tmp_path_factory):
     return tmp_path_factory.mktemp("none")
 
 
-@pytest.mark.parametrize("compression", list(COMPRESSION_FILTERS))
-def test_every_compression_round_trips_through_plain_h5py(box_lid_manifests, uncompressed, tmp_path, compression):
+def _filter_pipeline(dataset: h5py.Dataset) -> list[tuple[int, tuple]]:
+    """The HDF5 filters of ``dataset``: (filter id, client values) in pipeline order."""
+    plist = dataset.id.get_create_plist()
+    return [plist.get_filter(i)[:3:2] for i in range(plist.get_nfilters())]
+
+
+@pytest.mark.parametrize("compression", COMPRESSIONS)
+def test_every_compression_round_trips(box_lid_manifests, uncompressed, tmp_path, compression):
     small = dict(train_instances=1, test_instances=0)
     if not (uncompressed / "manifest.json").exists():
         run(tiny_config(compression="none", **small), uncompressed, progress=False)
     result = run(tiny_config(compression=compression, **small), tmp_path / "d", progress=False)
     assert f"compressed with {compression}" in (tmp_path / "d" / "DATASET_CARD.md").read_text()
-    filters = COMPRESSION_FILTERS[compression]
+    with h5py.File("expected.h5", "w", driver="core", backing_store=False) as memory:
+        expected = _filter_pipeline(memory.create_dataset("x", shape=(1, 8), dtype=np.float32, chunks=(1, 8),
+                                                          **image_filters(compression)))
+    assert bool(expected) == (compression != "none")
     with h5py.File(tmp_path / "d" / result.manifest["shards"][0]["path"], "r") as f:
         for key in ("rgb", "depth", "nocs", "part_ids"):
             dataset = f[f"train_00000/views/{key}"]
-            assert dataset.compression == filters.get("compression") and dataset.shuffle == filters.get("shuffle", False)
+            assert [i for i, _ in _filter_pipeline(dataset)] == [i for i, _ in expected]
             assert dataset.chunks == (1, 1, *dataset.shape[2:])
     plain, packed = dataset_arrays(uncompressed), dataset_arrays(tmp_path / "d")
     assert plain.keys() == packed.keys()
@@ -230,8 +242,26 @@ def test_every_compression_round_trips_through_plain_h5py(box_lid_manifests, unc
         np.testing.assert_array_equal(plain[key], packed[key], err_msg=key)
 
 
+def test_the_default_compression_reads_in_plain_h5py_with_hdf5plugin(box_lid_manifests, tmp_path):
+    """As the dataset card says: a reader outside this package needs ``import hdf5plugin``, no more."""
+    assert RenderConfig(categories=("box_lid",)).compression == "blosc-lz4"
+    result = run(tiny_config(train_instances=1, test_instances=0), tmp_path / "d", progress=False)
+    shard = tmp_path / "d" / result.manifest["shards"][0]["path"]
+    with h5py.File(shard, "r") as f:
+        expected = float(f["train_00000/views/depth"][0, 0].sum())
+    read = f"import h5py; f = h5py.File(r'{shard}'); print(float(f['train_00000/views/depth'][0, 0].sum()))"
+    # no plugin folder HDF5 could find a Blosc filter in by itself
+    (tmp_path / "no-plugins").mkdir()
+    env = {**os.environ, "HDF5_PLUGIN_PATH": str(tmp_path / "no-plugins")}
+    without = subprocess.run([sys.executable, "-c", read], capture_output=True, text=True, env=env)
+    assert without.returncode != 0 and "plugin" in without.stderr  # the plugin is what it takes
+    done = subprocess.run([sys.executable, "-c", "import hdf5plugin; " + read], capture_output=True, text=True, env=env)
+    assert done.returncode == 0, done.stderr
+    assert float(done.stdout) == pytest.approx(expected) and expected > 0
+
+
 def test_unknown_compression_lists_the_valid_ones():
-    with pytest.raises(ValueError, match="Unknown compression 'zstd'. Valid values are: shuffle-lzf, lzf"):
+    with pytest.raises(ValueError, match="Unknown compression 'zstd'. Valid values are: blosc-lz4, blosc-zstd1, shuffle-lzf"):
         tiny_config(compression="zstd")
 
 

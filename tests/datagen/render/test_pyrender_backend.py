@@ -153,3 +153,22 @@ def test_bad_sample_count_and_unloaded_renderer_are_refused():
     with pytest.raises(RuntimeError, match="call load"):
         renderer.render(np.eye(4)[None], next(_scenes(1))[1], _appearance())
     renderer.close()
+
+
+def test_float16_maps_are_numpys_rounding_of_the_float32_maps(parts):
+    """The job asks for float16 maps (the stored dtype), converted by the GL readback: bit for bit
+    what numpy's cast of the float32 maps gives, the rest of the view unchanged."""
+    renderer = PyrenderRenderer(W, H)
+    renderer.load(parts)
+    try:
+        for scene in _scenes():
+            full = renderer.render(*scene[:2], _appearance(), *scene[2:])
+            half = renderer.render(*scene[:2], _appearance(), *scene[2:], maps_dtype=np.float16)
+            assert half.nocs.dtype == half.naocs.dtype == np.float16
+            for a, b in ((full.nocs, half.nocs), (full.naocs, half.naocs)):
+                assert np.array_equal(a.astype(np.float16).view(np.uint16), b.view(np.uint16))
+            assert (half.nocs != 0).any()
+            for key in ("rgb", "depth", "part_ids"):
+                assert np.array_equal(getattr(full, key), getattr(half, key))
+    finally:
+        renderer.close()
