@@ -733,9 +733,11 @@ def category_info(name: str, config: RenderConfig, posed_volume) -> dict:
     return info
 
 
-def write_manifest(out: Path, plan: DatasetPlan) -> dict:
-    """Write ``manifest.json`` (atomically) and ``DATASET_CARD.md`` for a complete ``plan``."""
+def write_manifest(out: Path, plan: DatasetPlan, checksums: dict[str, str] | None = None) -> dict:
+    """Write ``manifest.json`` (atomically) and ``DATASET_CARD.md`` for a complete ``plan``;
+    ``checksums``: sha256 by shard relpath of the shards this run wrote (the others are hashed here)."""
     config = plan.config
+    checksums = checksums or {}
     shards, splits, total_bytes, total_views = [], {}, 0, 0
     for shard in plan.shards:
         path = out / shard.relpath
@@ -745,7 +747,8 @@ def write_manifest(out: Path, plan: DatasetPlan) -> dict:
         views = len(shard.instances) * config.poses * config.views
         shards.append({"path": shard.relpath, "category": shard.category, "split": shard.split,
                        "instances": [r.name for r in shard.instances], "poses": config.poses,
-                       "views": views, "bytes": size, "sha256": sha256_of(path)})
+                       "views": views, "bytes": size,
+                       "sha256": checksums.get(shard.relpath) or sha256_of(path)})
         splits.setdefault(shard.category, {}).setdefault(shard.split, []).extend(r.name for r in shard.instances)
         total_bytes += size
         total_views += views
@@ -862,12 +865,13 @@ def _pool_units(todo: list[ShardPlan], poses: int, workers: int) -> list[tuple]:
 
 
 def _render_instances_in_pool(todo: list[ShardPlan], config: RenderConfig, out: Path, volumes: dict, workers: int,
-                              on_views: Callable[[int], None]) -> dict:
+                              on_views: Callable[[int], None], checksums: dict[str, str] | None = None) -> dict:
     """Render ``todo`` on ``workers`` processes, one task per instance (the last ones per pose
     range, see :func:`_pool_units`), in plan order: every worker stays busy to the end (a task
     per shard left one worker idle through the last shard). Each shard is assembled from its
-    instance files, in the plan's order, as soon as its last instance is done. Returns the
-    summed timings."""
+    instance files, in the plan's order, as soon as its last instance is done, and its sha256
+    put in ``checksums`` (by relpath) while the workers render on (hashed at the end, a 4640-view
+    dataset's 1 GB took 1.2-1.8 s of one core with the other idle). Returns the summed timings."""
     timings: dict[str, float] = {}
     for shard in todo:
         prepare_shard(out / shard.relpath)
@@ -910,6 +914,8 @@ def _render_instances_in_pool(todo: list[ShardPlan], config: RenderConfig, out: 
                         parts[shard.relpath][ref.name] = whole
                         if len(parts[shard.relpath]) == len(shard.instances):
                             timings["write"] += assemble_shard(shard, config, out, parts.pop(shard.relpath))
+                            if checksums is not None:
+                                checksums[shard.relpath] = sha256_of(out / shard.relpath)
             except BaseException:
                 for future in pending:  # fail now, not after every queued instance has rendered
                     future.cancel()
@@ -979,6 +985,7 @@ def run(config: RenderConfig, out: str | Path, workers: int = 1, shard: tuple[in
     skipped = [s.relpath for s in mine if s not in todo]
     total_views = sum(len(s.instances) for s in todo) * config.poses * config.views
     timings: dict[str, float] = {}
+    checksums: dict[str, str] = {}  # of the shards assembled by the process pool
 
     def add(t: dict) -> None:
         for key, value in t.items():
@@ -993,7 +1000,7 @@ def run(config: RenderConfig, out: str | Path, workers: int = 1, shard: tuple[in
             for s in todo:
                 add(write_shard(s, config, out, plan.volumes[s.category], on_views=bar.update))
         else:
-            add(_render_instances_in_pool(todo, config, out, plan.volumes, workers, bar.update))
+            add(_render_instances_in_pool(todo, config, out, plan.volumes, workers, bar.update, checksums))
     complete = all(shard_complete(out / s.relpath, config.hash) for s in plan.shards)
-    manifest = write_manifest(out, plan) if complete else None
+    manifest = write_manifest(out, plan, checksums) if complete else None
     return RunResult(manifest, [s.relpath for s in todo], skipped, timings, time.perf_counter() - start)

@@ -13,6 +13,7 @@ from datagen.config import COMPRESSIONS, RenderConfig, image_filters
 from datagen.frames import NocsFrame
 from datagen.kinematics import joint_motion
 from datagen.render.job import _pool_units, plan_dataset, run
+from datagen.verify import sha256_of
 
 from .conftest import dataset_arrays, tiny_config
 
@@ -196,6 +197,9 @@ def test_instance_tasks_assemble_the_same_shards_as_one_process(box_lid_manifest
         return {**manifest, "shards": shards, "totals": totals}
 
     assert without_checksums(result.manifest) == without_checksums(single.manifest)
+    # the pool hashes each shard right after assembling it: still the file's checksum at the end
+    for entry in result.manifest["shards"]:
+        assert entry["sha256"] == sha256_of(tmp_path / "two" / entry["path"])
     for relpath in ("box_lid/train/shard-00000.h5", "box_lid/test/shard-00000.h5"):
         with h5py.File(tmp_path / "one" / relpath, "r") as a, h5py.File(tmp_path / "two" / relpath, "r") as b:
             assert list(a) == list(b)
