@@ -687,6 +687,32 @@ def view_series(entries: list[dict]) -> list[dict]:
     return series
 
 
+def _views_figure(plt, entries: list[dict], path: Path, title: str) -> None:
+    """CD and IoU against the number of views of ``entries`` (:func:`view_series`) as a PNG at ``path``."""
+    figure, axes = plt.subplots(1, 2, figsize=(11, 4))
+    for series in view_series(entries):
+        for ax, metric in zip(axes, ("cd", "iou"), strict=True):
+            xs, ys = series[metric]
+            if series["kind"] == "level":
+                if ys:
+                    ax.axhline(ys[0], color="0.4", linestyle=":", label=series["label"])
+            else:
+                ax.plot(xs, ys, marker="o", label=series["label"],
+                        **({"linestyle": "--", "alpha": 0.5} if series["stale"] else {}))
+    for ax, caption in zip(axes, ("mean CD (x1000) vs views, lower is better", "mean IoU (%) vs views"), strict=True):
+        ax.set_title(caption, fontsize=10)
+        ax.set_xlabel("input views")
+        counts = sorted({e["eval_views"] for e in entries})
+        ax.set_xticks(counts)
+        ax.set_xlim(counts[0] - 0.5, counts[-1] + 0.5)
+        ax.grid(alpha=0.3)
+    axes[1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))  # beside: never over points
+    figure.suptitle(title)
+    figure.tight_layout()
+    figure.savefig(path, dpi=100, bbox_inches="tight")
+    plt.close(figure)
+
+
 def _plots(entries: list[dict], folder: Path, stem: str) -> list[tuple[str, str]]:
     """PNG plots of one (profile, dataset) group; returns (file name, caption) pairs."""
     import matplotlib
@@ -700,33 +726,18 @@ def _plots(entries: list[dict], folder: Path, stem: str) -> list[tuple[str, str]
         mine = [e for e in entries if e["setting"] == setting]
         if not mine:
             continue
-        figure, axes = plt.subplots(1, 2, figsize=(11, 4))
-        for series in view_series(mine):
-            for ax, metric in zip(axes, ("cd", "iou"), strict=True):
-                xs, ys = series[metric]
-                if series["kind"] == "level":
-                    if ys:
-                        ax.axhline(ys[0], color="0.4", linestyle=":", label=series["label"])
-                else:
-                    ax.plot(xs, ys, marker="o", label=series["label"],
-                            **({"linestyle": "--", "alpha": 0.5} if series["stale"] else {}))
-        for ax, title in zip(axes, ("mean CD (x1000) vs views, lower is better", "mean IoU (%) vs views"),
-                             strict=True):
-            ax.set_title(title, fontsize=10)
-            ax.set_xlabel("input views")
-            counts = sorted({e["eval_views"] for e in mine})
-            ax.set_xticks(counts)
-            ax.set_xlim(counts[0] - 0.5, counts[-1] + 0.5)
-            ax.grid(alpha=0.3)
-        axes[1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))  # beside: never over points
-        figure.suptitle(f"{setting} articulation")
-        figure.tight_layout()
         name = f"{stem}-{setting}-views.png"
-        figure.savefig(folder / name, dpi=100, bbox_inches="tight")
-        plt.close(figure)
+        _views_figure(plt, mine, folder / name, f"{setting} articulation")
         made.append((name, f"CD and IoU against the number of views ({setting})"))
-
         categories = ordered_categories(mine)
+        if len(categories) > 1 and all("members" in e for e in mine):
+            # each category's own curves (the figure above draws a line's shared categories only)
+            for c in categories:
+                name = f"{stem}-{setting}-views-{c}.png"
+                _views_figure(plt, [restrict(e, [c]) for e in mine if c in e["categories"]], folder / name,
+                              f"{setting} articulation, {c}")
+                made.append((name, f"CD and IoU against the number of views ({setting}, {c})"))
+
         bars = sorted(mine, key=lambda e: (e["eval_views"], _method_rank(e)))
         figure, axes = plt.subplots(1, 2, figsize=(11, 4))
         width = 0.8 / max(len(bars), 1)

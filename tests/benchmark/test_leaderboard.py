@@ -389,3 +389,23 @@ def test_the_view_scaling_table_has_a_line_per_category_and_one_over_the_shared_
     assert "| strobenet | canonical | 2 | oven | 2.50 / 41.00 | 1.30 / 51.00 | 1.00 / 43.00 |" in text
     assert "| strobenet | canonical | 2 | laptop, oven | 2.00 / 41.00 | 1.10 / 56.00 | 0.80 / 43.00 |" in text
     assert "| strobenet | canonical | 2 | eyeglasses |" not in text  # one point is no line
+
+
+def test_the_html_page_draws_each_categorys_own_view_curves(tmp_path):
+    from benchmark.leaderboard import combine_categories, combine_seeds, groups, mark_stale, restrict, view_series
+
+    path = _per_category_board(tmp_path)
+    for views, cd in ((1, 1.5), (3, 0.6)):
+        update_leaderboard(path, make_report("strobenet", views, 40.0 + views, cd, categories=("laptop",),
+                                             dataset="aa", train_views=2), tmp_path / f"s-laptop-{views}.json")
+    board = read_leaderboard(path)
+    page = write_html(board, tmp_path / "site").read_text()
+    for category in ("laptop", "oven", "eyeglasses"):
+        assert f"-canonical-views-{category}.png" in page
+        assert len(list((tmp_path / "site" / "plots").glob(f"*-canonical-views-{category}.png"))) == 1
+    # the laptop figure's StrobeNet line: laptop's own points at 1, 2 (mean over seeds) and 3 views
+    (group,) = groups(board).values()
+    entries = [e for e in combine_categories(combine_seeds(mark_stale(group, None))) if e["setting"] == "canonical"]
+    laptop = [restrict(e, ["laptop"]) for e in entries if "laptop" in e["categories"]]
+    line = next(s for s in view_series(laptop) if s["label"].startswith("strobenet, trained on 2"))
+    assert line["label"].endswith("(laptop)") and line["cd"] == ([1, 2, 3], [1.5, 0.9, 0.6])
