@@ -392,7 +392,14 @@ def test_the_view_scaling_table_has_a_line_per_category_and_one_over_the_shared_
 
 
 def test_the_html_page_draws_each_categorys_own_view_curves(tmp_path):
-    from benchmark.leaderboard import combine_categories, combine_seeds, groups, mark_stale, restrict, view_series
+    from benchmark.leaderboard import (
+        combine_categories,
+        combine_seeds,
+        groups,
+        mark_stale,
+        restrict,
+        view_series,
+    )
 
     path = _per_category_board(tmp_path)
     for views, cd in ((1, 1.5), (3, 0.6)):
