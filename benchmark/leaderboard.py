@@ -458,9 +458,7 @@ def paper_table(entries: list[dict], setting: str) -> tuple[list[str], list[list
     for e in sorted(chosen, key=lambda e: (e["eval_views"], _method_rank(e))):
         cells = [str(e["eval_views"]), _label(e)]
         for c in categories:
-            stats = e["per_category"].get(c)
-            cells += ([_fmt(stats["cd"], stats["cd_std"]), _fmt(stats["iou"], stats["iou_std"])] if stats
-                      else ["-", "-"])
+            cells += _category_cells(e, c)
         n = sum(s["n"] for s in e["per_category"].values())
         failed = sum(s["failures"] for s in e["per_category"].values())
         seed_std = e.get("seed_std") or {}
@@ -471,8 +469,34 @@ def paper_table(entries: list[dict], setting: str) -> tuple[list[str], list[list
 
 
 def _seeds(entry: dict) -> str:
-    """The fit seeds behind an entry's numbers, e.g. "0, 1, 2"."""
-    return ", ".join(str(seed) for seed in entry.get("seeds", [entry.get("seed", 0)]))
+    """The fit seeds behind an entry's numbers, e.g. "0, 1, 2"; per category where a row's
+    categories have different seeds, e.g. "laptop 0, 1, 2; oven 0"."""
+    def listed(e: dict) -> str:
+        return ", ".join(str(seed) for seed in e.get("seeds", [e.get("seed", 0)]))
+
+    members = entry.get("members") or {}
+    by_seeds: dict[str, list[str]] = {}
+    for category in entry["categories"]:
+        if category in members:
+            by_seeds.setdefault(listed(members[category]), []).append(category)
+    if len(by_seeds) < 2:
+        return listed(entry)
+    return "; ".join(f"{', '.join(categories)} {seeds}" for seeds, categories in by_seeds.items())
+
+
+def _category_cells(entry: dict, category: str) -> list[str]:
+    """A row's CD and IoU cells of ``category``: mean ± std over the test samples, and where a row
+    of several categories has several fit seeds of this one, [± the std over them, N seeds] (a row
+    of one category has that std in its mean columns)."""
+    stats = entry["per_category"].get(category)
+    if not stats:
+        return ["-", "-"]
+    member = (entry.get("members") or {}).get(category, {})
+    several = len(entry["categories"]) > 1 and len(member.get("seeds", ())) > 1
+    seed_std = member.get("seed_std") if several else None
+    return [_fmt(stats[m], stats[f"{m}_std"]) + (f" [± {seed_std[m]:.2f}, {len(member['seeds'])} seeds]"
+                                                  if seed_std and seed_std.get(m) is not None else "")
+            for m in ("cd", "iou")]
 
 
 def ablation_table(entries: list[dict]) -> tuple[list[str], list[list[str]]] | None:
@@ -491,8 +515,7 @@ def ablation_table(entries: list[dict]) -> tuple[list[str], list[list[str]]] | N
         full = f"{e['method']} (full)" + (f" {STALE_MARK}" if e.get("stale") else "")
         cells = [str(e["eval_views"]), _label(e) if e["ablation"] else full]
         for c in categories:
-            s = e["per_category"].get(c)
-            cells += [_fmt(s["cd"], s["cd_std"]), _fmt(s["iou"], s["iou_std"])] if s else ["-", "-"]
+            cells += _category_cells(e, c)
         seed_std = e.get("seed_std") or {}
         cells += [_fmt(e["means"]["cd"], seed_std.get("cd")), _fmt(e["means"]["iou"], seed_std.get("iou")),
                   _seeds(e)]
@@ -630,7 +653,8 @@ UNITS_LINE = ("CD = Chamfer-L2 x1000 (NOCS units²), IoU in %, mean ± std over 
               "the mean columns: the unweighted mean over the row's categories, as the paper's, each category "
               "from its own dataset where the profile renders one per category, '-' where a row has none of a "
               "category and its mean then over the others; all: mean over the fit seeds listed, the mean "
-              "columns ± std over those seeds where there are several, each seed scored on the same samples); "
+              "columns ± std over those seeds where there are several, a category's cells [± std over its "
+              "seeds, N seeds] where it has several, each seed scored on the same samples); "
               "failed samples "
               "score IoU 0 and the run's worst CD. Absolute CD is not comparable with the paper's; ratios are. "
               "Joints: axis ° = angle between the axis lines (sign-agnostic), pivot = distance between the axis "

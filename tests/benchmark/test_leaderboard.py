@@ -353,9 +353,21 @@ def test_per_category_datasets_share_one_table_with_the_mean_over_categories(tmp
             "mean CD | mean IoU | seeds | n (failed) |") in text
     # per category the mean over seeds; the mean columns: over the 3 categories, ± the std over the
     # seeds' own means over categories (seed 0: 1.333 / 46.67, seed 1: 1.467 / 48.0)
-    assert ("| 2 | strobenet | 2.00 ± 0.10 | 30.00 ± 2.00 | 0.90 ± 0.10 | 61.00 ± 2.00 | 1.30 ± 0.10 | "
-            "51.00 ± 2.00 | 1.40 ± 0.09 | 47.33 ± 0.94 | 0, 1 | 30 (0) |") in text
+    # a category's cells: ± the per-sample std, [± the std over its seeds] (laptop 0.8 / 1.0, 60 / 62)
+    assert ("| 2 | strobenet | 2.00 ± 0.10 [± 0.00, 2 seeds] | 30.00 ± 2.00 [± 0.00, 2 seeds] | 0.90 ± 0.10 "
+            "[± 0.14, 2 seeds] | 61.00 ± 2.00 [± 1.41, 2 seeds] | 1.30 ± 0.10 [± 0.14, 2 seeds] | 51.00 ± 2.00 "
+            "[± 1.41, 2 seeds] | 1.40 ± 0.09 | 47.33 ± 0.94 | 0, 1 | 30 (0) |") in text
     assert "| 2 | occnet-c | - | - | 1.00 ± 0.10 | 50.00 ± 2.00 | - | - | 1.00 ± 0.00 | 50.00 ± 0.00 | 0, 1 | 10 (0) |" in text
+
+
+def test_a_category_with_more_seeds_shows_them_and_their_std_in_its_cells(tmp_path):
+    path = _per_category_board(tmp_path)
+    update_leaderboard(path, make_report("strobenet", 2, 64.0, 1.2, categories=("laptop",), dataset="aa", seed=2),
+                       tmp_path / "seed2.json")
+    text = markdown(read_leaderboard(path))
+    # laptop over seeds 0-2 (0.8 / 1.0 / 1.2, 60 / 62 / 64); the mean columns over the seeds all have (0, 1)
+    assert ("| 1.00 ± 0.10 [± 0.20, 3 seeds] | 62.00 ± 2.00 [± 2.00, 3 seeds] | 1.30 ± 0.10 [± 0.14, 2 seeds] | "
+            "51.00 ± 2.00 [± 1.41, 2 seeds] | 1.43 ± 0.09 | 47.67 ± 0.94 | eyeglasses, oven 0, 1; laptop 0, 1, 2 |") in text
 
 
 def test_a_second_dataset_of_a_category_opens_its_own_group(tmp_path):
