@@ -197,10 +197,11 @@ class _RegionGrid:
             index = tuple(np.where(pick[axis], hi[:, axis], lo[:, axis]) for axis in range(3))
             np.add.at(count, index, (-1) ** sum(pick))
         near = count.cumsum(0).cumsum(1).cumsum(2)[:cells, :cells, :cells] > 0
-        self.region, regions = ndimage.label(~near)  # 0 = near the surface, 1..regions
-        first = np.unique(self.region.ravel(), return_index=True)[1][1:] if regions else np.zeros(0, np.int64)
+        self.region, _ = ndimage.label(~near)  # 0 = near the surface, then the regions 1, 2, ...
+        labels, first = np.unique(self.region.ravel(), return_index=True)
+        first = first[labels > 0]  # a cell of each region, in label order
         centres = self.low + (np.stack(np.unravel_index(first, near.shape), axis=1) + 0.5) * self.size
-        self.inside = np.concatenate([[False], label_points(centres)]) if regions else np.zeros(1, bool)
+        self.inside = np.concatenate([[False], label_points(centres)])  # label 0: near the surface
 
     def lookup(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(labels (N,) bool, exact (N,) bool: the points left to a ray test) of ``points`` (N, 3)
@@ -258,9 +259,10 @@ class PartInside:
         if self.grid is None:
             self.grid = _RegionGrid(self.mesh.triangles, self.bounds, GRID_CELLS,
                                     lambda centres: self._cast(centres, PARITY_DIRECTION))
-        labels, exact = self.grid.lookup(points[near])
+        boxed = points[near]
+        labels, exact = self.grid.lookup(boxed)
         if exact.any():
-            labels[exact] = self._cast(points[near][exact], direction)
+            labels[exact] = self._cast(boxed[exact], direction)
         result[near] = labels
         return result
 

@@ -324,7 +324,7 @@ def _cup(outer=(0.8, 0.6, 0.5), wall=0.04):
 def test_region_grid_labels_equal_the_ray_test_and_cast_few_rays(monkeypatch):
     """The grid labels points far from the surface by their region (one ray each region): the same
     labels as casting every point, and most uniform points need no ray at all."""
-    from datagen.occupancy import PartInside
+    from datagen.occupancy import PARITY_DIRECTION, PartInside
 
     part, truth = _cup()
     test = PartInside(part)
@@ -336,7 +336,7 @@ def test_region_grid_labels_equal_the_ray_test_and_cast_few_rays(monkeypatch):
     original = PartInside._cast
     monkeypatch.setattr(PartInside, "_cast", lambda self, origins, d: cast.append(len(origins)) or original(self, origins, d))
     labels = test(points)
-    every = original(test, points, np.array([0.4395064455, 0.617598629942, 0.652231566745]))
+    every = original(test, points, PARITY_DIRECTION)
     assert np.array_equal(labels, every)
     assert np.array_equal(labels, truth(points))  # the cup's cavity is outside, its walls inside
     assert labels.any() and not labels.all()
