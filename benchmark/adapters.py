@@ -33,9 +33,10 @@ measured until a real run of the package's method is on the leaderboard.
 from __future__ import annotations
 
 import importlib
+import json
 import subprocess
 import sys
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import ClassVar
 
@@ -51,6 +52,7 @@ from benchmark.methods import (
     register_method,
 )
 from benchmark.metrics.parts import face_parts_from_vertices
+from benchmark.report import atomic_write_json
 from datagen.categories import load_profile
 
 #: Paper ablations the StrobeNet adapter knows (``--ablation``); the package must support them.
@@ -59,6 +61,10 @@ STROBENET_ABLATIONS = ("no-consistency", "no-local-features")
 MODEL_FOLDER = "model"
 #: The log of a fit trained under torchrun, in MODEL_FOLDER's parent.
 TORCHRUN_LOG = "train.log"
+#: StrobeNet profile settings applied to a finished fit (``after_fit``), so not part of its key.
+STROBENET_AFTER_FIT = ("calibrate_parts",)
+#: Where a fit's per-part mesh levels, chosen after it by ``after_fit``, are cached (fit folder).
+PART_LEVELS_FILE = "part_levels.json"
 
 
 def train_under_torchrun(module: str, args: list[str], processes: int, log_path: Path,
@@ -175,10 +181,47 @@ class StrobeNetAdapter(PackageAdapter):
         self.model = self.entry("strobenet.api", "load_model")(Path(out_dir) / MODEL_FOLDER)
         self.setting = train_data.setting
 
+    def fit_identity(self, config: AdapterConfig) -> dict:
+        identity = asdict(config)
+        identity["settings"] = {k: v for k, v in config.settings.items() if k not in STROBENET_AFTER_FIT}
+        return identity
+
+    def after_fit(self, train_data: TrainData, config: AdapterConfig, out_dir: Path, log) -> None:
+        """Per-part mesh levels as the profile's ``calibrate_parts`` asks: kept when the fit made them,
+        else chosen on training items now (``strobenet.calibrate``, the fit's own rule and items) and
+        cached in ``out_dir``; dropped when the profile does not ask for them."""
+        model_config = self.model.config
+        if not config.settings.get("calibrate_parts"):
+            self.model.config = model_config.replace(mesh_part_thresholds=())
+            return
+        if model_config.mesh_part_thresholds:
+            return
+        path = Path(out_dir) / PART_LEVELS_FILE
+        wanted = {"mesh_threshold": model_config.mesh_threshold, "views": train_data.views,
+                  "items": int(config.settings.get("calibrate_items") or 16),
+                  "criterion": config.settings.get("calibrate_criterion", "fscore")}
+        cached = json.loads(path.read_text()) if path.exists() else None
+        if not (isinstance(cached, dict) and cached.get("for") == wanted):
+            calibrate = self.entry("strobenet.calibrate", "calibrate_threshold")
+            log(f"{self.name} {train_data.category}: choosing per-part mesh levels on {wanted['items']} training "
+                "items (cached in the fit)")
+            result = calibrate(self.model, train_data.dataset, train_data.category, train_data.views,
+                               wanted["items"], mode=config.settings.get("mode", "stroboscope"),
+                               seed=train_data.seed, criterion=wanted["criterion"], parts=True)
+            cached = {"for": wanted, "result": result}
+            atomic_write_json(path, cached)
+        apply = self.entry("strobenet.calibrate", "apply_calibration")
+        self.model.config = apply(model_config, {"best": model_config.mesh_threshold, **cached["result"]})
+        log(f"{self.name} {train_data.category}: per-part mesh levels {self.model.config.mesh_part_thresholds}")
+
     @property
     def fitted(self) -> dict:
-        level = getattr(getattr(self.model, "config", None), "mesh_threshold", None)  # set by `strobenet calibrate`
-        return {} if level is None else {"mesh_threshold": float(level)}
+        model_config = getattr(self.model, "config", None)
+        level = getattr(model_config, "mesh_threshold", None)  # set by `strobenet calibrate`
+        if level is None:
+            return {}
+        parts = getattr(model_config, "mesh_part_thresholds", ())
+        return {"mesh_threshold": float(level), **({"mesh_part_thresholds": [float(t) for t in parts]} if parts else {})}
 
     def predict(self, views: list[View]) -> Prediction:
         if self.model is None:

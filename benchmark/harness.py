@@ -8,7 +8,9 @@
    ``data_cache/<profile>-<config hash>`` (reused, and resumed when interrupted);
 2. per category, the fit: reused from ``runs_dir/<method>/<category>/<fit key>/`` when a finished
    fit of the same method, config hash, dataset checksum, views and seed is there
-   (``fit.json`` is written last), else fitted there;
+   (``fit.json`` is written last), else fitted there; then what the method settles after
+   training (:meth:`Method.after_fit`: StrobeNet's per-part mesh levels) is applied to the fit,
+   computed once and cached in its folder, so changing only that needs no new fit;
 3. per eval view count, every test sample scored (:mod:`benchmark.evaluate`), one run report
    written (``reports_dir/runs/<run id>.json``), and the leaderboard updated.
 
@@ -436,15 +438,17 @@ def run_benchmark(config: RunConfig, log: Callable[[str], None] = print) -> RunO
         method_config = method.make_config(profile.name, config.method_options)
         train_data = TrainData(dataset, category, config.setting, views, config.seed, profile.name,
                                ablation=config.ablation, processes=config.train_processes)
-        fit_info = {"method": cls.name, "config": asdict(method_config), "config_hash": config_hash(asdict(method_config)),
+        identity = method.fit_identity(method_config)
+        fit_info = {"method": cls.name, "config": identity, "config_hash": config_hash(identity),
                     "dataset_manifest_sha256": manifest_sha, "category": category,
                     "setting": config.setting if cls.setting_specific_fit else None, "train_views": views,
                     "seed": config.seed, "ablation": config.ablation, "profile": profile.name}
         seconds, was_reused = fit_or_load(method, train_data, method_config, fit_info, config.runs_dir, log)
+        folder = fit_folder(config.runs_dir, cls.name, category, fit_info)
+        method.after_fit(train_data, method_config, folder, log)
         train_seconds += seconds
         reused = reused and was_reused
         methods[category] = method
-        folder = fit_folder(config.runs_dir, cls.name, category, fit_info)
         fits[category] = fit_reference(folder)
         if config.gallery:  # the fit's training curves beside its reconstructions (leaderboard page)
             from benchmark.curves import curves_name, write_training_curves

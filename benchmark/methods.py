@@ -18,7 +18,7 @@ from __future__ import annotations
 import importlib
 from abc import ABC, abstractmethod
 from collections.abc import Callable
-from dataclasses import dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -165,6 +165,16 @@ class Method(ABC):
     def make_config(self, profile: str, overrides: dict | None = None):
         """The method's config for ``profile`` with ``overrides`` (field -> value) applied."""
         return make_dataclass_config(self.config_class, overrides or {}, self.name)
+
+    def fit_identity(self, config) -> dict:
+        """What names a fit of ``config`` (hashed into its folder's key): the whole config, unless
+        some of it is applied to a finished fit by :meth:`after_fit` and so needs no new fit."""
+        return asdict(config)
+
+    def after_fit(self, train_data: TrainData, config, out_dir: Path, log: Callable[[str], None]) -> None:
+        """Apply what ``config`` settles after training (e.g. how the mesh level is chosen) to the
+        fit just made or reloaded from ``out_dir``; anything it computes is cached there. Default: nothing."""
+        return None
 
     @abstractmethod
     def fit(self, train_data: TrainData, config, out_dir: Path) -> None:

@@ -16,6 +16,10 @@ Two criteria are scored, one chooses (``criterion``):
   drops the lid, Chamfer x1000 36.6; the F-score prefers 0.35 (0.586 against 0.480), whose mesh
   keeps the lid, Chamfer 1.58.
 - ``iou``: volumetric IoU at uniform points of the canonical cube.
+
+With ``parts`` each part also gets its own level (``mesh_part_thresholds``), chosen by that
+part's F-score against its own true surface and never above the shape's level
+(``training.calibration.choose_part_levels`` says why).
 """
 
 from __future__ import annotations
@@ -35,24 +39,28 @@ from training.calibration import (
     LEVELS,
     SURFACE_POINTS,
     choose_level,
+    choose_part_levels,
     level_scores,
+    surface_fscore,
 )
 
 
 def calibrate_threshold(model, dataset, category: str, views: int = 2, items: int = DEFAULT_ITEMS,
                         points: int = DEFAULT_POINTS, mode: str = "stroboscope", seed: int = 0,
                         criterion: str = "fscore", resolution: int | None = None, tau: float = FSCORE_TAU,
-                        progress: bool = False) -> dict:
+                        parts: bool = False, progress: bool = False) -> dict:
     """Mean IoU and F-score over ``items`` evenly spaced training items for each of :data:`LEVELS`
     (meshes on a ``resolution``^3 grid, default the model's ``mesh_resolution``); ``best`` is the
-    level of the highest ``criterion`` score (the lowest such level on ties)."""
+    level of the highest ``criterion`` score (the lowest such level on ties). ``parts``: also each
+    part's F-score at each level and its chosen level, ``part_levels`` (see the module docstring)."""
     import trimesh
     from tqdm import tqdm
 
+    from datagen.meshing import iso_surface
     from datagen.occupancy import inside_parts
     from strobenet.data import StrobeNetDataset
     from strobenet.evaluate import truth_shape, uniform_points
-    from strobenet.mesh import grid_points
+    from strobenet.mesh import grid_points, skin, split_parts
 
     if criterion not in CRITERIA:
         raise ValueError(f"Unknown criterion {criterion!r}. Valid values are: {', '.join(CRITERIA)}")
@@ -64,6 +72,8 @@ def calibrate_threshold(model, dataset, category: str, views: int = 2, items: in
     count = min(items, data.num_items)
     indices = [int(i * data.num_items / count) for i in range(count)]
     scores = {"iou": np.zeros(len(LEVELS)), "fscore": np.zeros(len(LEVELS))}
+    part_scores = np.zeros((config.num_parts, len(LEVELS)))
+    part_samples = SURFACE_POINTS // config.num_parts
     nodes = torch.from_numpy(grid_points(box, resolution))
     model.eval()
     for index in tqdm(indices, desc="calibrate", disable=not progress):
@@ -86,15 +96,27 @@ def calibrate_threshold(model, dataset, category: str, views: int = 2, items: in
         ious, fscores = level_scores(values, truth, grid, box, surface, tau, seed)
         scores["iou"] += ious
         scores["fscore"] += fscores
-    return {**choose_level(scores["iou"], scores["fscore"], count, criterion), "fscore_tau": tau,
-            "resolution": resolution, "items": count, "points": points, "split": "train", "views": views}
+        if parts:  # each level's mesh cut by part as the reconstruction skins it, against each true part
+            truths = [trimesh.sample.sample_surface(m, part_samples, seed=seed)[0] for m in meshes]
+            cloud, ids = inference.points.numpy(), inference.point_parts.numpy()
+            for k, level in enumerate(LEVELS):
+                mesh = iso_surface(grid, *box, level)
+                pieces = split_parts(mesh, skin(mesh.vertices, cloud, ids), config.num_parts)
+                part_scores[:, k] += [surface_fscore(piece, truth_part, tau, part_samples, seed)
+                                      for piece, truth_part in zip(pieces, truths, strict=True)]
+    result = {**choose_level(scores["iou"], scores["fscore"], count, criterion), "fscore_tau": tau,
+              "resolution": resolution, "items": count, "points": points, "split": "train", "views": views}
+    if parts:
+        result.update(choose_part_levels(part_scores, count, result["best"]), parts=list(config.category.parts))
+    return result
 
 
 def calibrate_model(checkpoint: str | Path, data: str | Path, *, views: int = 2, items: int = DEFAULT_ITEMS,
-                    points: int = DEFAULT_POINTS, criterion: str = "fscore", out: str | Path | None = None,
-                    progress: bool = False) -> dict:
+                    points: int = DEFAULT_POINTS, criterion: str = "fscore", parts: bool = False,
+                    out: str | Path | None = None, progress: bool = False) -> dict:
     """Calibrate ``checkpoint`` on ``data``'s training split and write the model with the chosen
-    ``mesh_threshold`` to ``out`` (default: over the checkpoint, atomically). Returns the result."""
+    ``mesh_threshold`` (and with ``parts`` its ``mesh_part_thresholds``; without, none) to ``out``
+    (default: over the checkpoint, atomically). Returns the result."""
     from datagen.reader import open_dataset
     from strobenet.api import load_model, resolve_checkpoint, save_model
 
@@ -107,13 +129,19 @@ def calibrate_model(checkpoint: str | Path, data: str | Path, *, views: int = 2,
     run = dict(getattr(model, "run_info", {}) or {})
     mode = run.get("profile", {}).get("mode", "stroboscope")
     result = calibrate_threshold(model, dataset, category, views, items, points, mode=mode, criterion=criterion,
-                                 progress=progress)
+                                 parts=parts, progress=progress)
     result["previous"] = model.config.mesh_threshold
     result["data"] = str(Path(data).resolve())
-    model.config = model.config.replace(mesh_threshold=result["best"])
+    model.config = apply_calibration(model.config, result)
     run["calibration"] = result
     save_model(Path(out) if out else path, model, run)
     return result
+
+
+def apply_calibration(config, result: dict):
+    """``config`` (a StrobeNetConfig) with the levels of a :func:`calibrate_threshold` ``result``: its
+    ``best`` as ``mesh_threshold`` and its ``part_levels`` (none when it has none) as ``mesh_part_thresholds``."""
+    return config.replace(mesh_threshold=result["best"], mesh_part_thresholds=tuple(result.get("part_levels", ())))
 
 
 @click.command("calibrate")
@@ -126,21 +154,27 @@ def calibrate_model(checkpoint: str | Path, data: str | Path, *, views: int = 2,
               help="Uniform points per item.")
 @click.option("--criterion", type=click.Choice(CRITERIA), default="fscore", show_default=True,
               help="Choose the level by surface F-score or by volumetric IoU (both are printed).")
+@click.option("--parts/--no-parts", default=False, show_default=True,
+              help="Also give each part its own level (by its own F-score, at most the shape's).")
 @click.option("--out", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Write the calibrated model here [default: over the checkpoint].")
 @click.option("--progress/--no-progress", default=True, show_default=True)
 @user_errors
-def calibrate_command(checkpoint, data, views, items, points, criterion, out, progress):
+def calibrate_command(checkpoint, data, views, items, points, criterion, parts, out, progress):
     """Choose the mesh surface level (occupancy probability) on training items and store it in the model.
 
     \b
     Examples:
       strobenet calibrate --checkpoint runs/laptop/model.pt --data /tmp/laptop_default
+      strobenet calibrate --checkpoint runs/laptop/model.pt --data /tmp/laptop_default --parts
     """
-    result = calibrate_model(checkpoint, data, views=views, items=items, points=points, criterion=criterion, out=out,
-                             progress=progress)
+    result = calibrate_model(checkpoint, data, views=views, items=items, points=points, criterion=criterion,
+                             parts=parts, out=out, progress=progress)
     click.echo(format_calibration(result))
     click.echo(f"mesh_threshold {result['previous']} -> {result['best']} (by {result['criterion']})")
+    if parts:
+        click.echo("mesh_part_thresholds " + ", ".join(f"{name} {level:g}" for name, level
+                                                       in zip(result["parts"], result["part_levels"], strict=True)))
 
 
 def format_calibration(result: dict) -> str:
@@ -148,4 +182,6 @@ def format_calibration(result: dict) -> str:
     lines = ["level    " + "  ".join(f"{level:5.2f}" for level in result["levels"])]
     for key, name in (("iou", "IoU"), ("fscore", f"F@{result['fscore_tau']:g}")):
         lines.append(f"{name:<8} " + "  ".join(f"{score:5.3f}" for score in result[key]))
+    for part, scores in zip(result.get("parts", ()), result.get("part_fscore", ()), strict=True):
+        lines.append(f"F {part:<6} " + "  ".join(f"{score:5.3f}" for score in scores))
     return "\n".join(lines)

@@ -170,6 +170,10 @@ class StrobeNetConfig:
     """Marching-cubes samples per axis of the padded canonical cube (the paper: 128)."""
     mesh_threshold: float = 0.5
     """Occupancy probability of the surface."""
+    mesh_part_thresholds: tuple[float, ...] = ()
+    """Per-part surface levels, base first (``strobenet calibrate --parts``): a point is inside
+    where its probability exceeds the level of the part of its nearest canonical point (the part
+    its mesh vertex is skinned to); empty = ``mesh_threshold`` everywhere."""
     query_chunk: int = 65536
     """Occupancy queries per forward pass when meshing (memory only)."""
 
@@ -194,6 +198,10 @@ class StrobeNetConfig:
             raise ValueError(f"Unknown grid_volume {self.grid_volume!r}. Valid values are: posed")
         if not 0.0 < self.mask_threshold < 1.0 or not 0.0 < self.mesh_threshold < 1.0:
             raise ValueError("mask_threshold and mesh_threshold must lie in (0, 1)")
+        if self.mesh_part_thresholds and (len(self.mesh_part_thresholds) != self.num_parts
+                                          or not all(0.0 < t < 1.0 for t in self.mesh_part_thresholds)):
+            raise ValueError(f"mesh_part_thresholds must give one level in (0, 1) per part ({self.num_parts}: "
+                             f"{', '.join(self.category.parts)}), got {list(self.mesh_part_thresholds)}")
 
     # ------------------------------------------------------------------ derived sizes
     @property
@@ -227,7 +235,7 @@ class StrobeNetConfig:
             raise ValueError(f"unknown StrobeNetConfig field(s) {sorted(unknown)}; valid fields are {sorted(known)}")
         data = dict(data)
         data["category"] = CategorySpec.from_dict(data["category"])
-        for key in ("image_size", "widths", "ifnet_widths", "decoder_hidden"):
+        for key in ("image_size", "widths", "ifnet_widths", "decoder_hidden", "mesh_part_thresholds"):
             if key in data:
                 data[key] = tuple(data[key])
         return cls(**data)
@@ -263,6 +271,8 @@ class Profile:
     calibrate_items: after training, choose the mesh surface level on this many training items
     (``strobenet.calibrate``; 0 = keep the model's ``mesh_threshold``, the paper's 0.5);
     calibrate_criterion: what chooses it, fscore (surface F-score) | iou;
+    calibrate_parts: also give each part its own level, by its own surface F-score and never above
+    the shape's (``mesh_part_thresholds``; keeps a thin part the shape's level drops);
     union_steps: steps of the union stage (stage 1 frozen; stage 2 on the union of a random
     number of views, 1..union_views, per item; 0 = no union stage), union_batch_size its items
     per step (None = end_to_end_batch_size).
@@ -287,6 +297,7 @@ class Profile:
     mode: str = "stroboscope"
     calibrate_items: int = 0
     calibrate_criterion: str = "fscore"
+    calibrate_parts: bool = False
     union_steps: int = 0
     union_views: int = 6
     union_batch_size: int | None = None

@@ -186,6 +186,7 @@ def evaluate_model(model, dataset, category: str, split: str = "test", views: in
 
     from datagen.occupancy import inside_parts
     from strobenet.data import StrobeNetDataset
+    from strobenet.reconstruction import surface_levels
 
     config = model.config
     data = StrobeNetDataset(dataset, category, split, views, config.image_size, occupancy_points=None, mode=mode,
@@ -229,7 +230,9 @@ def evaluate_model(model, dataset, category: str, split: str = "test", views: in
             prob = model.occupancy_function(torch.from_numpy(rec.points), rec._features,
                                           torch.from_numpy(rec.point_views), len(rec.images))
             values = prob(torch.from_numpy(canonical_points.astype(np.float32))).numpy()
-            row["iou_function"] = iou(values > config.mesh_threshold, canonical_truth)
+            levels = surface_levels(config, rec.points, rec.part_ids)
+            level = config.mesh_threshold if levels is None else levels(canonical_points)
+            row["iou_function"] = iou(values > level, canonical_truth)
             row["iou_function_05"] = iou(values > 0.5, canonical_truth)
         else:
             row["iou_function"] = row["iou_function_05"] = 0.0

@@ -2,7 +2,8 @@
 
 Everything is in the NOCS frame (1 unit = the instance's bounding-box diagonal at rest).
 
-- :func:`occupancy_mesh`: marching cubes (scikit-image) of an occupancy function over a box.
+- :func:`occupancy_mesh`: marching cubes (scikit-image) of an occupancy function over a box, at one
+  level or at each part's own (:func:`part_levels`).
 - :func:`skin`: each vertex follows the part of its nearest canonical point (rigid skinning).
 - :func:`repose_vertices`: vertices moved to new joint values with ``datagen.frames``.
 - :func:`split_parts`: one mesh per part (a face goes to the part most of its vertices have).
@@ -39,11 +40,24 @@ def grid_points(box: tuple, resolution: int) -> np.ndarray:
 
 
 def occupancy_mesh(probabilities: Callable[[np.ndarray], np.ndarray], box: tuple, resolution: int,
-                   threshold: float = 0.5) -> trimesh.Trimesh:
+                   threshold: float = 0.5, levels: Callable[[np.ndarray], np.ndarray] | None = None
+                   ) -> trimesh.Trimesh:
     """The closed ``threshold`` surface of ``probabilities`` (M, 3) -> (M,) sampled on a
-    ``resolution``^3 grid over ``box`` (``datagen.meshing.iso_surface``); empty when nothing is inside."""
-    values = np.asarray(probabilities(grid_points(box, resolution)), dtype=np.float32)
+    ``resolution``^3 grid over ``box`` (``datagen.meshing.iso_surface``); empty when nothing is inside.
+    ``levels`` (M, 3) -> (M,): each node's own level instead of ``threshold`` (:func:`part_levels`)."""
+    nodes = grid_points(box, resolution)
+    values = np.asarray(probabilities(nodes), dtype=np.float32)
+    if levels is not None:  # inside where probability > the node's level: the 0 level of the difference
+        values, threshold = values - np.asarray(levels(nodes), dtype=np.float32), 0.0
     return iso_surface(values.reshape((resolution,) * 3), *box, threshold)
+
+
+def part_levels(points: np.ndarray, point_parts: np.ndarray, thresholds: Sequence[float]
+                ) -> Callable[[np.ndarray], np.ndarray]:
+    """queries (M, 3) -> (M,) surface levels: ``thresholds[p - 1]`` for the part p of each query's
+    nearest point of ``points`` (N, 3) with ids (N,) (the part :func:`skin` gives a vertex there)."""
+    table = np.asarray(thresholds, dtype=np.float32)
+    return lambda queries: table[skin(queries, points, point_parts) - 1]
 
 
 def skin(vertices: np.ndarray, points: np.ndarray, point_parts: np.ndarray) -> np.ndarray:

@@ -27,7 +27,7 @@ from strobenet.canonicalize import (
     repose_votes,
 )
 from strobenet.data import prepare_views
-from strobenet.mesh import occupancy_mesh, repose_vertices, skin, split_parts
+from strobenet.mesh import occupancy_mesh, part_levels, repose_vertices, skin, split_parts
 
 
 @dataclass
@@ -112,7 +112,8 @@ class Reconstruction:
                                                   len(self.images))
         config = model.config
         return occupancy_mesh(lambda q: probabilities(torch.from_numpy(q)).numpy(), config.grid_box,
-                              resolution or config.mesh_resolution, config.mesh_threshold)
+                              resolution or config.mesh_resolution, config.mesh_threshold,
+                              surface_levels(config, points.numpy(), self.part_ids))
 
     def network_points(self, values: Sequence[float]) -> torch.Tensor:
         """The canonical points (N, 3) moved to ``values`` with the estimated joints (torch)."""
@@ -123,6 +124,15 @@ class Reconstruction:
         motions = part_motions(kin, joint_motions(kin, pivot, vote))
         weights = part_weights_from_ids(torch.from_numpy(self.part_ids), kin.num_parts)
         return apply_part_motions(motions, torch.from_numpy(self.points), weights)
+
+
+def surface_levels(config, points: np.ndarray, part_ids: np.ndarray):
+    """The per-node levels :func:`strobenet.mesh.occupancy_mesh` takes for a model ``config`` with
+    ``mesh_part_thresholds`` and the cloud ``points`` (N, 3) with ``part_ids`` (N,); None (one level,
+    ``mesh_threshold``) without them."""
+    if not config.mesh_part_thresholds:
+        return None
+    return part_levels(points, part_ids, config.mesh_part_thresholds)
 
 
 def _canonical_joints_tensor(joints: Sequence[JointLabel]):
@@ -170,7 +180,8 @@ def reconstruct(model, views: Sequence[Mapping], *, mesh_resolution: int | None 
         model_cpu = model.cpu() if device.type != "cpu" else model
         probabilities = model_cpu.occupancy_function(points, features, inference.point_views.cpu(), len(views))
         mesh = occupancy_mesh(lambda q: probabilities(torch.from_numpy(q)).numpy(), config.category.canonical_volume,
-                              mesh_resolution or config.mesh_resolution, config.mesh_threshold)
+                              mesh_resolution or config.mesh_resolution, config.mesh_threshold,
+                              surface_levels(config, points.numpy(), part_ids))
     else:
         mesh = trimesh.Trimesh(np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64), process=False)
     vertex_parts = skin(mesh.vertices, points.numpy(), part_ids) if len(points) else np.zeros(0, dtype=np.int64)

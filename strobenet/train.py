@@ -146,19 +146,21 @@ def train_strobenet(data: str | Path, category: str, views: int, profile: str | 
     if rank0:
         model.cpu()
         if profile.calibrate_items:
-            from strobenet.calibrate import calibrate_threshold
+            from strobenet.calibrate import apply_calibration, calibrate_threshold
 
             began = time.perf_counter()
             result = calibrate_threshold(model, dataset, category, views, profile.calibrate_items, mode=profile.mode,
-                                         seed=seed, criterion=profile.calibrate_criterion)
+                                         seed=seed, criterion=profile.calibrate_criterion,
+                                         parts=profile.calibrate_parts)
             result["previous"], result["seconds"] = model.config.mesh_threshold, round(time.perf_counter() - began, 1)
-            model.config = model.config.replace(mesh_threshold=result["best"])
+            model.config = apply_calibration(model.config, result)
             run["calibration"] = result
             (out / "run.json").write_text(json.dumps(run, indent=2) + "\n")
             chosen = result["levels"].index(result["best"])
             log(f"calibrated mesh_threshold on {result['items']} training items by {result['criterion']}: "
                 f"{result['best']} (train IoU {result['iou'][chosen]:.3f}, F-score {result['fscore'][chosen]:.3f}; "
-                f"at 0.5: {result['iou'][-1]:.3f}, {result['fscore'][-1]:.3f})")
+                f"at 0.5: {result['iou'][-1]:.3f}, {result['fscore'][-1]:.3f})"
+                + (f"; per part {result['part_levels']}" if "part_levels" in result else ""))
         save_model(out / MODEL_NAME, model, run)
     return summary
 

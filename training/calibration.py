@@ -14,6 +14,15 @@ Two criteria are scored, one chooses:
   the mesh). It asks "is the surface there", which is what a thin lid needs.
 - ``iou``: volumetric IoU at uniform points of the canonical cube.
 
+A method that labels its surface by part (StrobeNet) can also give each part its own level
+(:func:`choose_part_levels`): the best of that part's own mean F-score, but never above the
+shape's level. One level for the whole shape still dropped the lid of 11 of 50 test laptops for
+one of three ``cpu`` fits (fit seed 1: the lid's probability peaked at 0.38-0.46 against the level
+0.40); its own F-score chooses 0.35 for the lid and 0.5 for the base. The cap is there because the
+F-score, at a tolerance near a thin slab's thickness, prefers the thinnest slab: with the base at
+0.5 the fit's test IoU fell from 38.3 to 35.2, with it kept at 0.40 (the lid at 0.35) it held at
+38.0 while the mean CD x1000 fell from 3.04 to 1.03 (2026-12-22, benchmark README).
+
 StrobeNet (``strobenet.calibrate``) and the OccNets (``baselines.calibrate``) call these; neither
 owns them, so the methods are always cut by the same rule.
 """
@@ -71,6 +80,17 @@ def choose_level(iou_sums, fscore_sums, count: int, criterion: str) -> dict:
     return {"levels": list(LEVELS), "criterion": criterion, "best": float(LEVELS[int(np.argmax(scores[criterion]))]),
             "iou": [round(float(v), 4) for v in scores["iou"]],
             "fscore": [round(float(v), 4) for v in scores["fscore"]]}
+
+
+def choose_part_levels(part_fscore_sums, count: int, cap: float) -> dict:
+    """Each part's level from ``part_fscore_sums`` (P, len(LEVELS)): the level of its best mean F-score
+    over ``count`` items (the lowest such level on ties), lowered to at most ``cap`` (the shape's own
+    level; see the module docstring for why never higher)."""
+    means = np.asarray(part_fscore_sums, dtype=float) / max(count, 1)
+    best = [float(LEVELS[int(np.argmax(row))]) for row in means]
+    return {"part_levels": [min(level, float(cap)) for level in best], "part_best": best,
+            "part_fscore": [[round(float(v), 4) for v in row] for row in means],
+            "part_rule": "each part's best F-score level, at most the shape's"}
 
 
 def occupancy_iou(pred: np.ndarray, truth: np.ndarray) -> float:

@@ -253,6 +253,44 @@ def test_the_real_package_runs_end_to_end_on_its_smoke_profile(tmp_path, rendere
 
 
 @pytest.mark.slow
+def test_per_part_mesh_levels_are_chosen_for_a_finished_fit_without_fitting_again(tmp_path, rendered_data,
+                                                                                 monkeypatch):
+    """``calibrate_parts`` is settled after training (StrobeNetAdapter.after_fit): turning it on
+    reuses the fit, chooses the levels once (cached in the fit folder) and changes the config
+    the reports name; turning it off again drops them."""
+    why = _real_package_ready("strobenet")
+    if why:
+        pytest.skip(why)
+    import strobenet.calibrate
+    from datagen.categories import load_profile
+
+    with_parts = {"settings": {**load_profile("strobenet", "smoke"), "calibrate_parts": True}}
+    run = dict(method="strobenet", views=1, categories=("laptop",), reevaluate=True)
+
+    def report(options):
+        ((_, _, report),) = run_benchmark(config(tmp_path, rendered_data, method_options=options, **run),
+                                          log=lambda s: None).reports
+        return report, report["method"]["fitted"]["laptop"]
+
+    plain, plain_fitted = report({})
+    assert "mesh_part_thresholds" not in plain_fitted
+    parts, parts_fitted = report(with_parts)
+    assert parts["train_reused"] is True and parts["method"]["fits"] == plain["method"]["fits"]
+    assert parts["method"]["config_hash"] != plain["method"]["config_hash"]
+    levels = parts_fitted["mesh_part_thresholds"]
+    assert len(levels) == 2 and all(level <= parts_fitted["mesh_threshold"] for level in levels)
+    (cache,) = (tmp_path / "runs" / "strobenet" / "laptop").glob("*/part_levels.json")
+    assert json.loads(cache.read_text())["result"]["part_levels"] == levels
+
+    def no_calibration(*args, **kwargs):
+        raise AssertionError("the cached levels should have been used")
+
+    monkeypatch.setattr(strobenet.calibrate, "calibrate_threshold", no_calibration)
+    assert report(with_parts)[1]["mesh_part_thresholds"] == levels
+    assert "mesh_part_thresholds" not in report({})[1]
+
+
+@pytest.mark.slow
 def test_a_fit_trained_in_two_ddp_processes_is_the_same_fit_as_one_process_would_make(tmp_path, rendered_data):
     why = _real_package_ready("strobenet")
     if why:

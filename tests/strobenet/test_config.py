@@ -31,6 +31,12 @@ def test_config_and_profile_errors(laptop_spec):
         Profile("x", end_to_end_steps=1)
     with pytest.raises(ValueError, match="Unknown calibrate_criterion 'cd'. Valid values are: fscore, iou"):
         Profile("x", stage1_steps=1, end_to_end_steps=1, calibrate_criterion="cd")
+    with pytest.raises(ValueError, match=r"mesh_part_thresholds must give one level in \(0, 1\) per part \(2: base, lid\)"):
+        StrobeNetConfig(laptop_spec, mesh_part_thresholds=(0.4,))
+    with pytest.raises(ValueError, match="mesh_part_thresholds"):
+        StrobeNetConfig(laptop_spec, mesh_part_thresholds=(0.4, 1.0))
+    config = StrobeNetConfig(laptop_spec, mesh_part_thresholds=(0.4, 0.35))
+    assert StrobeNetConfig.from_dict(config.to_dict()) == config  # saved and loaded with the model
     with pytest.raises(ValueError, match="Unknown norm"):
         StrobeNetConfig(laptop_spec, norm="layer")
     with pytest.raises(ValueError, match="image_size"):

@@ -5,6 +5,7 @@ import yourdfpy
 from datagen.frames import JointLabel
 from strobenet.mesh import (
     occupancy_mesh,
+    part_levels,
     repose_vertices,
     skin,
     split_parts,
@@ -25,6 +26,29 @@ def test_marching_cubes_gives_a_closed_outward_mesh_in_the_box():
     # touching the box still closes it; nothing inside gives an empty mesh
     assert occupancy_mesh(lambda q: np.ones(len(q)), ((0, 0, 0), (1, 1, 1)), 8).is_watertight
     assert len(occupancy_mesh(lambda q: np.zeros(len(q)), ((0, 0, 0), (1, 1, 1)), 8).faces) == 0
+
+
+def test_each_part_meshes_at_its_own_level():
+    """A sure block (0.6, part 1) and a doubtful plate on it (0.35, part 2): at 0.5 only the block
+    has a surface; with the plate's part at 0.3 both do, and the block's surface moves by less than
+    a cell (where a node outside it takes the plate's level, the crossing is interpolated anew)."""
+    block, plate = ((0.2, 0.2, 0.2), (0.8, 0.5, 0.8)), ((0.2, 0.5, 0.2), (0.8, 0.56, 0.8))
+
+    def inside(q, box):
+        return np.all((q >= box[0]) & (q <= box[1]), axis=1)
+
+    def field(q):
+        return np.where(inside(q, block), 0.6, np.where(inside(q, plate), 0.35, 0.05)).astype(np.float32)
+
+    cube = ((0, 0, 0), (1, 1, 1))
+    points = np.array([[0.5, 0.3, 0.5], [0.5, 0.54, 0.5]])  # one canonical point per part
+    one = occupancy_mesh(field, cube, 41, 0.5)
+    per_part = occupancy_mesh(field, cube, 41, 0.5, part_levels(points, np.array([1, 2]), [0.5, 0.3]))
+    assert one.bounds[1][1] < 0.52 and per_part.bounds[1][1] > 0.55  # the plate's top at y 0.56
+    np.testing.assert_allclose(per_part.bounds[0], one.bounds[0], atol=1 / 40)
+    # the same level for every part is the one-level surface
+    same = occupancy_mesh(field, cube, 41, 0.5, part_levels(points, np.array([1, 2]), [0.5, 0.5]))
+    np.testing.assert_allclose(np.sort(same.vertices, axis=0), np.sort(one.vertices, axis=0), atol=1e-5)
 
 
 LID = JointLabel("lid", "revolute", np.array([0.5, 0.3, 0.2]), np.array([-1.0, 0.0, 0.0]), 0.0, 1, 2)
