@@ -1,7 +1,8 @@
 """Does a StrobeNet fit follow the instance? Its reconstructions against fixed-shape predictors.
 
     .venv/bin/python scripts/fixed_shape.py --model runs/benchmark/strobenet/laptop/<key>/model \\
-        --data data/benchmark/<cpu dataset> --views 2 --candidates 5 --out reports/fixed_shape.json
+        --data data/benchmark/<cpu dataset> --views 2 --candidates 5 --out reports/fixed_shape.json \
+        [--part-levels runs/benchmark/strobenet/laptop/<key>/part_levels.json]
 
 A fixed-shape predictor answers every test sample with one reconstruction: the model's own
 reconstruction of one test sample (a candidate). Issue 17 asks that the model beat it on >= 90%
@@ -43,8 +44,10 @@ class FixedShape:
 @click.option("--candidates", default=5, show_default=True, type=click.IntRange(1), help="Fixed shapes to try.")
 @click.option("--samples", default=0, show_default=True, type=click.IntRange(0), help="0 = every test sample.")
 @click.option("--profile", default="cpu", show_default=True, help="Benchmark profile (metric sizes).")
+@click.option("--part-levels", type=click.Path(exists=True, dir_okay=False, path_type=Path), default=None,
+              help="Mesh each part at the levels of this file: a benchmark fit's part_levels.json.")
 @click.option("--out", type=click.Path(dir_okay=False, path_type=Path), default=None, help="JSON of the results.")
-def main(model, data, category, num_views, candidates, samples, profile, out):
+def main(model, data, category, num_views, candidates, samples, profile, part_levels, out):
     import torch
 
     from benchmark.adapters import StrobeNetAdapter
@@ -60,6 +63,10 @@ def main(model, data, category, num_views, candidates, samples, profile, out):
     method = StrobeNetAdapter()
     method.model = load_model(model)
     method.setting = "canonical"
+    if part_levels is not None:  # as the benchmark's after_fit applies them
+        levels = json.loads(part_levels.read_text())["result"]["part_levels"]
+        method.model.config = method.model.config.replace(mesh_part_thresholds=tuple(levels))
+        click.echo(f"part levels {levels} (shape level {method.model.config.mesh_threshold})")
     own = evaluate_category(method, dataset, category, "canonical", num_views, bench, seed=0)
     click.echo(f"model: CD x1000 {np.mean([r.cd for r in own if r.cd is not None]):.3f}  "
                f"IoU {np.mean([r.iou for r in own]):.2f}%  ({len(own)} samples)")
@@ -102,6 +109,7 @@ def main(model, data, category, num_views, candidates, samples, profile, out):
         out.parent.mkdir(parents=True, exist_ok=True)
         out.write_text(json.dumps({"model": str(Path(model).resolve()), "data": str(Path(data).resolve()),
                                    "category": category, "views": num_views, "profile": profile,
+                                   "part_levels": list(method.model.config.mesh_part_thresholds),
                                    "candidates": rows}, indent=2) + "\n")
 
 
