@@ -190,10 +190,14 @@ class StrobeNetAdapter(PackageAdapter):
         """Per-part mesh levels as the profile's ``calibrate_parts`` asks: kept when the fit made them,
         else chosen on training items now (``strobenet.calibrate``, the fit's own rule and items) and
         cached in ``out_dir``; dropped when the profile does not ask for them."""
-        model_config = self.model.config
+        model_config = self.model.config if hasattr(self.model, "config") else None  # None: a stand-in package
         if not config.settings.get("calibrate_parts"):
-            self.model.config = model_config.replace(mesh_part_thresholds=())
+            if getattr(model_config, "mesh_part_thresholds", ()):
+                self.model.config = model_config.replace(mesh_part_thresholds=())
             return
+        if model_config is None:
+            raise ValueError(f"{self.name}: the profile asks for per-part mesh levels (calibrate_parts) but the "
+                             "package's model has no config to store them in")
         if model_config.mesh_part_thresholds:
             return
         path = Path(out_dir) / PART_LEVELS_FILE
