@@ -204,8 +204,11 @@ class StrobeNetAdapter(PackageAdapter):
         wanted = {"mesh_threshold": model_config.mesh_threshold, "views": train_data.views,
                   "items": int(config.settings.get("calibrate_items") or 16),
                   "criterion": config.settings.get("calibrate_criterion", "fscore")}
-        cached = json.loads(path.read_text()) if path.exists() else None
-        if not (isinstance(cached, dict) and cached.get("for") == wanted):
+        try:
+            cached = json.loads(path.read_text())
+        except (OSError, ValueError):  # none yet, or unreadable: chosen (again) below
+            cached = None
+        if not (isinstance(cached, dict) and cached.get("for") == wanted and "result" in cached):
             calibrate = self.entry("strobenet.calibrate", "calibrate_threshold")
             log(f"{self.name} {train_data.category}: choosing per-part mesh levels on {wanted['items']} training "
                 "items (cached in the fit)")
