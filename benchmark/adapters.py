@@ -54,6 +54,7 @@ from benchmark.methods import (
 from benchmark.metrics.parts import face_parts_from_vertices
 from benchmark.report import atomic_write_json
 from datagen.categories import load_profile
+from training.calibration import DEFAULT_ITEMS
 
 #: Paper ablations the StrobeNet adapter knows (``--ablation``); the package must support them.
 STROBENET_ABLATIONS = ("no-consistency", "no-local-features")
@@ -202,7 +203,7 @@ class StrobeNetAdapter(PackageAdapter):
             return
         path = Path(out_dir) / PART_LEVELS_FILE
         wanted = {"mesh_threshold": model_config.mesh_threshold, "views": train_data.views,
-                  "items": int(config.settings.get("calibrate_items") or 16),
+                  "items": int(config.settings.get("calibrate_items") or DEFAULT_ITEMS),
                   "criterion": config.settings.get("calibrate_criterion", "fscore")}
         try:
             cached = json.loads(path.read_text())
@@ -217,8 +218,8 @@ class StrobeNetAdapter(PackageAdapter):
                                seed=train_data.seed, criterion=wanted["criterion"], parts=True)
             cached = {"for": wanted, "result": result}
             atomic_write_json(path, cached)
-        apply = self.entry("strobenet.calibrate", "apply_calibration")
-        self.model.config = apply(model_config, {"best": model_config.mesh_threshold, **cached["result"]})
+        # the fit's own shape level stays; only the parts' levels (capped by that same level) are added
+        self.model.config = model_config.replace(mesh_part_thresholds=tuple(cached["result"]["part_levels"]))
         log(f"{self.name} {train_data.category}: per-part mesh levels {self.model.config.mesh_part_thresholds}")
 
     @property

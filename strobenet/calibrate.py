@@ -40,6 +40,7 @@ from training.calibration import (
     SURFACE_POINTS,
     choose_level,
     choose_part_levels,
+    level_meshes,
     level_scores,
     surface_fscore,
 )
@@ -56,7 +57,6 @@ def calibrate_threshold(model, dataset, category: str, views: int = 2, items: in
     import trimesh
     from tqdm import tqdm
 
-    from datagen.meshing import iso_surface
     from datagen.occupancy import inside_parts
     from strobenet.data import StrobeNetDataset
     from strobenet.evaluate import truth_shape, uniform_points
@@ -93,14 +93,14 @@ def calibrate_threshold(model, dataset, category: str, views: int = 2, items: in
         with torch.no_grad():
             values = prob(torch.from_numpy(queries.astype(np.float32))).numpy()
             grid = prob(nodes).numpy().reshape((resolution,) * 3)
-        ious, fscores = level_scores(values, truth, grid, box, surface, tau, seed)
+        surfaces = level_meshes(grid, box)
+        ious, fscores = level_scores(values, truth, grid, box, surface, tau, seed, meshes=surfaces)
         scores["iou"] += ious
         scores["fscore"] += fscores
         if parts:  # each level's mesh cut by part as the reconstruction skins it, against each true part
             truths = [trimesh.sample.sample_surface(m, part_samples, seed=seed)[0] for m in meshes]
             cloud, ids = inference.points.numpy(), inference.point_parts.numpy()
-            for k, level in enumerate(LEVELS):
-                mesh = iso_surface(grid, *box, level)
+            for k, mesh in enumerate(surfaces):
                 pieces = split_parts(mesh, skin(mesh.vertices, cloud, ids), config.num_parts)
                 part_scores[:, k] += [surface_fscore(piece, truth_part, tau, part_samples, seed)
                                       for piece, truth_part in zip(pieces, truths, strict=True)]

@@ -59,16 +59,24 @@ def surface_fscore(mesh, truth_points: np.ndarray, tau: float = FSCORE_TAU, samp
     return 0.0 if precision + recall == 0 else 2 * precision * recall / (precision + recall)
 
 
-def level_scores(values: np.ndarray, truth: np.ndarray, grid: np.ndarray, box, surface: np.ndarray,
-                 tau: float = FSCORE_TAU, seed: int = 0, levels=LEVELS) -> tuple[list[float], list[float]]:
-    """(IoU, F-score) of one item at each of ``levels`` (default :data:`LEVELS`, probabilities):
-    ``values`` (N,) at query points whose true occupancy is ``truth`` (N,) bool, ``grid`` (X, Y, Z)
-    at the nodes of ``box``, meshed for the F-score against the true-surface samples ``surface``.
-    ``values``, ``grid`` and ``levels`` share one scale (a model meshing logits passes logit levels)."""
+def level_meshes(grid: np.ndarray, box, levels=LEVELS) -> list:
+    """The closed surface of ``grid`` (X, Y, Z, at the nodes of ``box``) at each of ``levels``."""
     from datagen.meshing import iso_surface
 
+    return [iso_surface(grid, *box, level) for level in levels]
+
+
+def level_scores(values: np.ndarray, truth: np.ndarray, grid: np.ndarray, box, surface: np.ndarray,
+                 tau: float = FSCORE_TAU, seed: int = 0, levels=LEVELS, meshes=None
+                 ) -> tuple[list[float], list[float]]:
+    """(IoU, F-score) of one item at each of ``levels`` (default :data:`LEVELS`, probabilities):
+    ``values`` (N,) at query points whose true occupancy is ``truth`` (N,) bool, ``grid`` (X, Y, Z)
+    at the nodes of ``box``, meshed for the F-score against the true-surface samples ``surface``
+    (``meshes``: those surfaces, :func:`level_meshes`, when the caller made them already).
+    ``values``, ``grid`` and ``levels`` share one scale (a model meshing logits passes logit levels)."""
     ious = [occupancy_iou(values > level, truth) for level in levels]
-    fscores = [surface_fscore(iso_surface(grid, *box, level), surface, tau, seed=seed) for level in levels]
+    meshes = level_meshes(grid, box, levels) if meshes is None else meshes
+    fscores = [surface_fscore(mesh, surface, tau, seed=seed) for mesh in meshes]
     return ious, fscores
 
 
