@@ -370,16 +370,41 @@ def part_volume(mesh: trimesh.Trimesh, samples: int, rng: np.random.Generator) -
     return float(test(points).mean() * np.prod(high - low))
 
 
+class SurfaceSampler:
+    """Area-weighted uniform points on one mesh's surface, prepared once for many draws.
+
+    Each draw consumes ``rng`` exactly as ``rng.choice(len(faces), count, p=areas / areas.sum())``
+    followed by two ``rng.random(count)`` and gives the same points to the last bit as drawing
+    each face's corners afresh: numpy's ``choice`` with ``p`` is this ``cdf.searchsorted`` over
+    ``rng.random``, and each face's origin and edge vectors are computed once here instead of per
+    point (issue 19: surface sampling was ~5 ms of an oven pose's 38 ms of occupancy).
+    """
+
+    def __init__(self, mesh: trimesh.Trimesh):
+        areas = mesh.area_faces
+        total = areas.sum()
+        if not (np.isfinite(total) and total > 0):
+            raise ValueError(f"cannot sample the surface of a mesh of area {total} ({len(areas)} faces)")
+        self.cdf = (areas / total).cumsum()
+        self.cdf /= self.cdf[-1]
+        tri = mesh.triangles
+        self.origin, self.edge1, self.edge2 = tri[:, 0], tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+        self.normals = mesh.face_normals
+
+    def draw(self, count: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """``count`` points (count, 3) and their faces' normals (count, 3)."""
+        faces = self.cdf.searchsorted(rng.random(count), side="right")
+        u, v = rng.random(count), rng.random(count)
+        flip = u + v > 1.0
+        u, v = np.where(flip, 1.0 - u, u), np.where(flip, 1.0 - v, v)
+        points = (self.origin.take(faces, axis=0) + u[:, None] * self.edge1.take(faces, axis=0)
+                  + v[:, None] * self.edge2.take(faces, axis=0))
+        return points, self.normals.take(faces, axis=0)
+
+
 def sample_surface(mesh: trimesh.Trimesh, count: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     """``count`` points uniformly on the surface (area-weighted) and their face normals, (count, 3) each."""
-    areas = mesh.area_faces
-    faces = rng.choice(len(areas), size=count, p=areas / areas.sum())
-    u, v = rng.random(count), rng.random(count)
-    flip = u + v > 1.0
-    u[flip], v[flip] = 1.0 - u[flip], 1.0 - v[flip]
-    tri = mesh.vertices[mesh.faces[faces]]
-    points = tri[:, 0] + u[:, None] * (tri[:, 1] - tri[:, 0]) + v[:, None] * (tri[:, 2] - tri[:, 0])
-    return points, mesh.face_normals[faces]
+    return SurfaceSampler(mesh).draw(count, rng)
 
 
 @dataclass
@@ -432,15 +457,15 @@ class OccupancyShape:
                 sigmas: tuple[float, float], rng: np.random.Generator) -> OccupancySamples:
         """Training samples of the shape posed by ``poses`` (see :func:`occupancy_samples`)."""
         low, high = (np.asarray(v, dtype=np.float64) for v in volume)
-        mesh = self.posed_mesh(poses)
+        surface_of = SurfaceSampler(self.posed_mesh(poses))
         half = near // 2
-        base, _ = sample_surface(mesh, near, rng)
+        base, _ = surface_of.draw(near, rng)
         sigma = np.concatenate([np.full(half, sigmas[0]), np.full(near - half, sigmas[1])])
         noisy = base + rng.normal(size=base.shape) * sigma[:, None]
         box = low + rng.random((uniform, 3)) * (high - low)
         points = np.concatenate([noisy, box])
         labels = self.inside(points, poses).astype(np.uint8)
-        surface_points, normals = sample_surface(mesh, surface, rng)
+        surface_points, normals = surface_of.draw(surface, rng)
         return OccupancySamples(points, labels, surface_points, normals)
 
 

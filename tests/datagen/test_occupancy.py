@@ -8,6 +8,7 @@ import trimesh
 
 from datagen.occupancy import (
     OccupancyShape,
+    SurfaceSampler,
     inside,
     inside_parts,
     occupancy_samples,
@@ -66,6 +67,46 @@ def test_samples_follow_the_requested_mix():
     points, normals = sample_surface(box, 100, np.random.default_rng(3))
     again, _ = sample_surface(box, 100, np.random.default_rng(3))
     assert np.array_equal(points, again)
+
+
+def _surface_by_choice(mesh, count, rng):
+    """The stored datasets' surface sampler as first written: rng.choice over face areas, then each
+    point's face corners gathered afresh (the reference SurfaceSampler must match bit for bit)."""
+    areas = mesh.area_faces
+    faces = rng.choice(len(areas), size=count, p=areas / areas.sum())
+    u, v = rng.random(count), rng.random(count)
+    flip = u + v > 1.0
+    u[flip], v[flip] = 1.0 - u[flip], 1.0 - v[flip]
+    tri = mesh.vertices[mesh.faces[faces]]
+    return tri[:, 0] + u[:, None] * (tri[:, 1] - tri[:, 0]) + v[:, None] * (tri[:, 2] - tri[:, 0]), \
+        mesh.face_normals[faces]
+
+
+@pytest.mark.parametrize("count", [1, 5, 4096])
+def test_surface_sampler_draws_the_points_of_rng_choice_bit_for_bit(count):
+    """Every stored occupancy sample depends on these draws: the prepared sampler must give the
+    same points, normals and leave the generator in the same state as choice-then-gather."""
+    rotation = trimesh.transformations.random_rotation_matrix(np.random.default_rng(0).random(3))
+    meshes = [trimesh.creation.box((1.0, 0.3, 0.004)), trimesh.creation.annulus(0.3, 0.5, 0.2),
+              trimesh.creation.icosphere(2)]
+    for mesh in meshes:
+        mesh.apply_transform(rotation)
+        for seed in range(5):
+            expected, ours = np.random.default_rng(seed), np.random.default_rng(seed)
+            want = _surface_by_choice(mesh, count, expected)
+            got = sample_surface(mesh, count, ours)
+            assert np.array_equal(got[0], want[0]) and np.array_equal(got[1], want[1])
+            assert ours.random() == expected.random()  # the same draws consumed
+    sampler = SurfaceSampler(meshes[0])  # prepared once, drawn twice: two independent draws
+    rng, expected = np.random.default_rng(7), np.random.default_rng(7)
+    for _ in range(2):
+        assert np.array_equal(sampler.draw(count, rng)[0], _surface_by_choice(meshes[0], count, expected)[0])
+
+
+def test_surface_sampler_refuses_a_mesh_without_area():
+    flat = trimesh.Trimesh([[0, 0, 0], [1, 0, 0], [2, 0, 0]], [[0, 1, 2]], process=False)
+    with pytest.raises(ValueError, match="area 0"):
+        SurfaceSampler(flat)
 
 
 def test_bad_points_shape():
