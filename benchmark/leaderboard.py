@@ -1,7 +1,8 @@
 """``reports/leaderboard.json``: the best run per key, and its Markdown tables and HTML page.
 
-Key: (method, ablation, setting, train views, eval views, profile, dataset manifest checksum,
-categories, fit seed, and the checksum of the dataset scored when it is another one: ``--eval-data``).
+Key: (method, ablation, setting, train views, eval views, profile, dataset (:func:`dataset_id`:
+a procedural dataset's recipe, a real-asset dataset's manifest checksum), categories, fit seed, and
+the dataset scored when it is another one: ``--eval-data``).
 Every seed keeps its own entry; the tables and ``compare-paper`` show the mean over the seeds of
 a key (:func:`combine_seeds`) with the std over seeds beside the per-sample std, so a lucky seed
 is never picked. Best: highest mean IoU, then lowest mean CD, then the newest, among the runs of the
@@ -56,6 +57,23 @@ JOINT_MEAN_FIELDS = ("axis_deg", "pivot", "state_deg", "state_nocs", "part_cd")
 
 
 # ------------------------------------------------------------------ entries
+def dataset_id(record: dict) -> str:
+    """What makes two datasets the same one on the leaderboard (12 hex digits) from a report's
+    dataset record: for a procedural dataset its config hash, the recipe with the format and
+    geometry versions (``datagen.config.RenderConfig.hash``), of which every render holds the same
+    arrays; else (real assets, or a record without its origin) the manifest's sha256.
+
+    Not the manifest alone: the shard checksums it lists are of the HDF5 files' bytes, which
+    change with how they were written (e.g. instances rendered apart and assembled) while the
+    arrays do not (checked 2026-12-22: the cpu laptop dataset rendered at e4141e1 and at 0b9afab
+    has other checksums in 11 of 14 shards and no array or attribute that differs). A real-asset
+    dataset's config names its source folder, not the files in it, so there the checksum decides.
+    The entry keeps the manifest's checksum as ``manifest`` (provenance)."""
+    if (record.get("origin") or {}).get("kind") == "procedural" and record.get("config_hash"):
+        return record["config_hash"][:12]
+    return record["manifest_sha256"][:12]
+
+
 def entry_from_report(report: dict, report_path: Path, board_dir: Path) -> dict:
     """The leaderboard entry summarising a complete run report."""
     if report["status"] != "complete":
@@ -74,7 +92,8 @@ def entry_from_report(report: dict, report_path: Path, board_dir: Path) -> dict:
     return {
         "method": report["method"]["name"], "ablation": report["method"]["ablation"], "setting": report["setting"],
         "train_views": report["train_views"], "eval_views": report["eval_views"],
-        "profile": report["profile"]["name"], "dataset": report["dataset"]["manifest_sha256"][:12],
+        "profile": report["profile"]["name"], "dataset": dataset_id(report["dataset"]),
+        "manifest": report["dataset"]["manifest_sha256"][:12],
         "categories": sorted(report["categories"]), "seed": report.get("seed", 0), "run_id": report["run_id"],
         "config_hash": report["method"]["config_hash"], "report": relative,
         "fits": {name: fit["key"] for name, fit in (report["method"].get("fits") or {}).items()},
@@ -82,7 +101,7 @@ def entry_from_report(report: dict, report_path: Path, board_dir: Path) -> dict:
         "per_category": per_category, "wall_time_s": dict(report["wall_time_s"]),
         "data_origin": (report["dataset"].get("origin") or {}).get("kind"),
         "eval_dataset": None if scored is None else {
-            "dataset": scored["manifest_sha256"][:12], "root": scored["root"],
+            "dataset": dataset_id(scored), "manifest": scored["manifest_sha256"][:12], "root": scored["root"],
             "origin": (scored.get("origin") or {}).get("kind"), "source": (scored.get("origin") or {}).get("source"),
             "derived_category": (scored.get("origin") or {}).get("derived_category")},
     }
@@ -104,7 +123,7 @@ def _joint_entry(stats: dict) -> dict:
 
 
 def scored_dataset(entry: dict) -> str | None:
-    """The checksum (12 hex digits) of the dataset an entry was scored on when it is not its training data."""
+    """The :func:`dataset_id` of the dataset an entry was scored on when it is not its training data."""
     scored = entry.get("eval_dataset")
     return None if scored is None else scored["dataset"]
 
@@ -373,6 +392,27 @@ def group_title(profile: str, datasets: tuple[str, ...], scored: str | None, ent
     trained = f"`{datasets[0]}`" if len(datasets) == 1 else named
     return (f"Profile `{profile}`, trained on {first.get('data_origin') or 'unknown origin'} {trained}, "
             f"tested on {other['root']} ({what}) `{scored}`")
+
+
+def renders_line(entries: list[dict]) -> str | None:
+    """A sentence naming the datasets of ``entries`` (one group) that their runs used in more than one
+    render (other manifest checksums of one recipe, :func:`dataset_id`), with how many entries each
+    render has; None when every dataset of the group was used as one render."""
+    renders: dict[tuple[str, str], dict[str, int]] = {}
+    for entry in entries:
+        if entry.get("manifest") and entry["manifest"] != entry["dataset"]:
+            for category in entry["categories"]:
+                counts = renders.setdefault((entry["dataset"], category), {})
+                counts[entry["manifest"]] = counts.get(entry["manifest"], 0) + 1
+    several = {key: counts for key, counts in renders.items() if len(counts) > 1}
+    if not several:
+        return None
+    named = "; ".join(f"`{dataset}` ({category}): " + ", ".join(f"`{m}` ({n} {'entry' if n == 1 else 'entries'})"
+                                                                for m, n in sorted(counts.items()))
+                      for (dataset, category), counts in sorted(several.items(), key=lambda kv: kv[0][1]))
+    return ("Rendered more than once from the same recipe (manifest checksums): " + named + ". A procedural "
+            "dataset is its recipe (config hash, with the generator's format and geometry versions): its renders "
+            "hold the same arrays, while the HDF5 files' bytes, and so the checksums, depend on how they were written.")
 
 
 # ------------------------------------------------------------------ categories
@@ -669,9 +709,11 @@ def markdown(board: dict, current: dict | None = None) -> str:
     if not board["entries"]:
         return "No runs on the leaderboard yet (run `benchmark run`).\n"
     out = []
-    for (profile, datasets, scored), entries in groups(board).items():
-        entries = combine_categories(combine_seeds(mark_stale(entries, current)))
+    for (profile, datasets, scored), group in groups(board).items():
+        entries = combine_categories(combine_seeds(mark_stale(group, current)))
         out.append(f"## {group_title(profile, datasets, scored, entries)}\n")
+        if line := renders_line(group):
+            out.append(line + "\n")
         for title, (header, rows) in tables(entries):
             out.append(f"### {title}\n")
             out.append("| " + " | ".join(header) + " |")
@@ -848,6 +890,8 @@ def write_html(board: dict, out_dir: Path, current: dict | None = None) -> Path:
     for index, ((profile, datasets, scored), entries) in enumerate(groups(board).items()):
         title = html.escape(group_title(profile, datasets, scored, entries))
         parts.append("<h2>" + _code_spans(title) + "</h2>")
+        if line := renders_line(entries):
+            parts.append("<p>" + _code_spans(html.escape(line)) + "</p>")
         entries = combine_categories(combine_seeds(mark_stale(entries, current)))
         for title, (header, rows) in tables(entries):
             parts.append(f"<h3>{html.escape(title)}</h3>" + _html_table(header, rows))

@@ -33,6 +33,7 @@ def test_every_entry_names_commit_config_dataset_and_seed(board):
     for entry in board["entries"]:
         assert re.fullmatch(r"[0-9a-f]{40}", entry["code_version"]), entry["run_id"]
         assert re.fullmatch(r"[0-9a-f]{16}", entry["config_hash"]) and re.fullmatch(r"[0-9a-f]{12}", entry["dataset"])
+        assert re.fullmatch(r"[0-9a-f]{12}", entry["manifest"]), entry["run_id"]  # the render's checksum
         assert isinstance(entry["seed"], int) and entry["fits"], entry["run_id"]
 
 

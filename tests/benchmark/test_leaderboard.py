@@ -312,7 +312,7 @@ def test_fits_scored_on_another_dataset_get_their_own_section_everywhere(tmp_pat
     assert update_leaderboard(path, real, tmp_path / "real.json") == "added"  # another key, not a worse run
     board = read_leaderboard(path)
     (entry,) = [e for e in board["entries"] if e["eval_dataset"]]
-    assert entry["eval_dataset"] == {"dataset": "cd" * 6, "root": "/data/real-laptops", "origin": "source",
+    assert entry["eval_dataset"] == {"dataset": "cd" * 6, "manifest": "cd" * 6, "root": "/data/real-laptops", "origin": "source",
                                      "source": "/assets/laptops", "derived_category": None}
     text = markdown(board)
     own, other = text.split("## Profile `cpu`, trained on procedural")
@@ -375,6 +375,47 @@ def test_a_second_dataset_of_a_category_opens_its_own_group(tmp_path):
     update_leaderboard(path, make_report("strobenet", 2, 70.0, 0.5, dataset="dd"), tmp_path / "other.json")
     text = markdown(read_leaderboard(path))
     assert text.count("## Profile") == 2 and "## Profile `cpu`, dataset `dddddddddddd`" in text
+
+
+def _rendered(report, manifest, kind="procedural", recipe="c3a47962c5f0009e"):
+    """``report`` as made on one render (manifest checksum ``manifest`` * 32) of the dataset ``recipe``."""
+    report["dataset"].update(manifest_sha256=manifest * 32, config_hash=recipe,
+                             origin={"kind": kind, "source": None if kind == "procedural" else "/assets/laptops",
+                                     "mapping": None, "derived_category": None})
+    return report
+
+
+def test_two_renders_of_a_procedural_recipe_are_one_dataset(tmp_path):
+    """A re-rendered procedural dataset (other HDF5 bytes, so another manifest checksum; same recipe)
+    shares the group and the seed rows of the first render, and the section names both renders."""
+    path = tmp_path / "leaderboard.json"
+    update_leaderboard(path, _rendered(make_report(iou=60.0, seed=0), "aa"), tmp_path / "a.json")
+    update_leaderboard(path, _rendered(make_report(iou=62.0, seed=1), "bb"), tmp_path / "b.json")
+    update_leaderboard(path, _rendered(make_report("mean-shape", 1, 20.0, 4.0, train_views=None), "bb"),
+                       tmp_path / "floor.json")
+    board = read_leaderboard(path)
+    assert {e["dataset"] for e in board["entries"]} == {"c3a47962c5f0"}
+    assert {e["manifest"] for e in board["entries"]} == {"aaaaaaaaaaaa", "bbbbbbbbbbbb"}
+    text = markdown(board)
+    assert text.count("## Profile") == 1 and "## Profile `cpu`, dataset `c3a47962c5f0`" in text
+    assert "| 2 | strobenet | 61.00" not in text  # (CD first) the two seeds make one row:
+    assert "[± 1.41, 2 seeds]" not in text and "| 0, 1 |" in text
+    assert ("Rendered more than once from the same recipe (manifest checksums): `c3a47962c5f0` (laptop): "
+            "`aaaaaaaaaaaa` (1 entry), `bbbbbbbbbbbb` (2 entries).") in text
+    html_text = write_html(board, tmp_path / "site").read_text()
+    assert "<code>bbbbbbbbbbbb</code> (2 entries)" in html_text
+
+
+def test_renders_of_real_assets_stay_apart_whatever_their_recipe(tmp_path):
+    """A real-asset dataset's config names its folder, not the files in it: two of them with the same
+    config hash but other checksums are two datasets."""
+    path = tmp_path / "leaderboard.json"
+    update_leaderboard(path, _rendered(make_report(iou=60.0), "aa", kind="source"), tmp_path / "a.json")
+    update_leaderboard(path, _rendered(make_report(iou=62.0), "bb", kind="source"), tmp_path / "b.json")
+    board = read_leaderboard(path)
+    assert sorted(e["dataset"] for e in board["entries"]) == ["aaaaaaaaaaaa", "bbbbbbbbbbbb"]
+    text = markdown(board)
+    assert text.count("## Profile") == 2 and "Rendered more than once" not in text
 
 
 def test_compare_paper_sets_rows_side_by_side_on_the_categories_both_have(tmp_path):
