@@ -31,6 +31,7 @@ import contextlib
 import fcntl
 import html
 import os
+import re
 import statistics
 from collections.abc import Iterator
 from pathlib import Path
@@ -61,7 +62,8 @@ def dataset_id(record: dict) -> str:
     """What makes two datasets the same one on the leaderboard (12 hex digits) from a report's
     dataset record: for a procedural dataset its config hash, the recipe with the format and
     geometry versions (``datagen.config.RenderConfig.hash``), of which every render holds the same
-    arrays; else (real assets, or a record without its origin) the manifest's sha256.
+    arrays; else (real assets, a record without its origin or a hand-made config hash) the
+    manifest's sha256.
 
     Not the manifest alone: the shard checksums it lists are of the HDF5 files' bytes, which
     change with how they were written (e.g. instances rendered apart and assembled) while the
@@ -69,8 +71,9 @@ def dataset_id(record: dict) -> str:
     has other checksums in 11 of 14 shards and no array or attribute that differs). A real-asset
     dataset's config names its source folder, not the files in it, so there the checksum decides.
     The entry keeps the manifest's checksum as ``manifest`` (provenance)."""
-    if (record.get("origin") or {}).get("kind") == "procedural" and record.get("config_hash"):
-        return record["config_hash"][:12]
+    recipe = str(record.get("config_hash") or "")
+    if (record.get("origin") or {}).get("kind") == "procedural" and re.fullmatch(r"[0-9a-f]{16}", recipe):
+        return recipe[:12]
     return record["manifest_sha256"][:12]
 
 
