@@ -22,7 +22,7 @@ from strobenet.published import MODELS_DIR, published_model, published_models, s
 
 def test_every_published_model_is_present_small_intact_and_of_its_category():
     entries = published_models()
-    assert "laptop" in entries
+    assert {"laptop", "oven", "eyeglasses"} <= set(entries)  # the paper's three categories (issue 18)
     for name, entry in entries.items():
         path = published_model(name)
         assert path.stat().st_size < 5_000_000, f"{path} is over 5 MB"
@@ -37,7 +37,8 @@ def test_an_edited_or_unknown_model_is_refused(tmp_path):
     path.write_bytes(path.read_bytes()[:-1])
     with pytest.raises(ValueError, match="has sha256 .* the index records"):
         published_model("laptop", tmp_path / "models")
-    with pytest.raises(ValueError, match="Unknown published model 'sofa'. Valid values are: laptop, oven"):
+    names = ", ".join(sorted(published_models()))
+    with pytest.raises(ValueError, match=f"Unknown published model 'sofa'. Valid values are: {names}$"):
         published_model("sofa")
 
 
