@@ -398,8 +398,8 @@ def test_two_renders_of_a_procedural_recipe_are_one_dataset(tmp_path):
     assert {e["manifest"] for e in board["entries"]} == {"aaaaaaaaaaaa", "bbbbbbbbbbbb"}
     text = markdown(board)
     assert text.count("## Profile") == 1 and "## Profile `cpu`, dataset `c3a47962c5f0`" in text
-    assert "| 2 | strobenet | 61.00" not in text  # (CD first) the two seeds make one row:
-    assert "[± 1.41, 2 seeds]" not in text and "| 0, 1 |" in text
+    # the two seeds (one per render) make one row: IoU 60 / 62 averaged, ± 1.41 over the seeds
+    assert "| 2 | strobenet | 1.00 ± 0.10 | 61.00 ± 2.00 | 1.00 ± 0.00 | 61.00 ± 1.41 | 0, 1 | 10 (0) |" in text
     assert ("Rendered more than once from the same recipe (manifest checksums): `c3a47962c5f0` (laptop): "
             "`aaaaaaaaaaaa` (1 entry), `bbbbbbbbbbbb` (2 entries).") in text
     html_text = write_html(board, tmp_path / "site").read_text()
