@@ -7,7 +7,8 @@
    full), or, without ``--data``, the profile's dataset rendered by datagen into
    ``data_cache/<profile>-<config hash>`` (reused, and resumed when interrupted);
 2. per category, the fit: reused from ``runs_dir/<method>/<category>/<fit key>/`` when a finished
-   fit of the same method, config hash, dataset checksum, views and seed is there
+   fit of the same method, config hash, dataset (for procedural data its recipe, not one
+   render's checksum: :func:`benchmark.leaderboard.dataset_id`), views and seed is there
    (``fit.json`` is written last), else fitted there; then what the method settles after
    training (:meth:`Method.after_fit`: StrobeNet's per-part mesh levels) is applied to the fit,
    computed once and cached in its folder, so changing only that needs no new fit;
@@ -41,7 +42,7 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 from benchmark.evaluate import JOINT_MEANS, SampleResult, evaluate_category, summarize
-from benchmark.leaderboard import LEADERBOARD_NAME, update_leaderboard
+from benchmark.leaderboard import LEADERBOARD_NAME, dataset_id, update_leaderboard
 from benchmark.methods import Method, TrainData, get_method
 from benchmark.profiles import Profile, load_profile
 from benchmark.report import (
@@ -311,19 +312,27 @@ def fit_folder(runs_dir: Path, method: str, category: str, fit_info: dict) -> Pa
 
 
 def fit_or_load(method: Method, train_data: TrainData, method_config, fit_info: dict, runs_dir: Path,
-                log: Callable[[str], None]) -> tuple[float, bool]:
-    """Fit ``method`` (or reload its finished fit); returns (fit wall seconds, reused)."""
+                log: Callable[[str], None], legacy_info: dict | None = None) -> tuple[float, bool, Path]:
+    """Fit ``method`` (or reload its finished fit); returns (fit wall seconds, reused, fit folder).
+
+    ``legacy_info`` is how an older version described the same fit: its finished fit, in its own
+    folder, is reused when there is none under ``fit_info``'s key (nothing is moved or renamed)."""
     fit_dir = fit_folder(runs_dir, method.name, train_data.category, fit_info)
     recorded = (fit_dir / FIT_RECORD).exists()
+    if not recorded and legacy_info is not None:
+        legacy_dir = fit_folder(runs_dir, method.name, train_data.category, legacy_info)
+        reloaded = _reload_fit(method, train_data, method_config, legacy_info, legacy_dir, log)
+        if reloaded is not None:
+            return reloaded, True, legacy_dir
     reloaded = _reload_fit(method, train_data, method_config, fit_info, fit_dir, log)
     if reloaded is not None:
-        return reloaded, True
+        return reloaded, True, fit_dir
     fit_dir.mkdir(parents=True, exist_ok=True)
     with fit_lock(fit_dir) as lock_fd:
         if not recorded:  # another process may have finished it while this one waited for the lock
             reloaded = _reload_fit(method, train_data, method_config, fit_info, fit_dir, log)
             if reloaded is not None:
-                return reloaded, True
+                return reloaded, True, fit_dir
         log(f"{method.name} {train_data.category}: fitting into {fit_dir}")
         with FitClock(fit_dir / FIT_CLOCK) as clock:
             if clock.before:
@@ -333,7 +342,7 @@ def fit_or_load(method: Method, train_data: TrainData, method_config, fit_info: 
         atomic_write_json(fit_dir / FIT_RECORD, {"fit": fit_info, "complete": True, "train_wall_s": seconds,
                                                  "date": now_iso(), "code_version": code_version(),
                                                  "train_processes": train_data.processes})
-    return seconds, False
+    return seconds, False, fit_dir
 
 
 def _reload_fit(method: Method, train_data: TrainData, method_config, fit_info: dict, fit_dir: Path,
@@ -429,6 +438,11 @@ def run_benchmark(config: RunConfig, log: Callable[[str], None] = print) -> RunO
                          f"sample ({profile.view_mode} views of {poses} pose(s) x {per_pose} view(s))")
     images, poses, per_pose = images_per_sample(scored, profile.view_mode)
 
+    # A fit is of the training data's recipe (benchmark.leaderboard.dataset_id), not of one render's
+    # bytes: a procedural dataset rendered again (another machine, a deleted cache) has the same
+    # arrays and other shard checksums, and its fits stay valid. Until 2026-12-23 the key held the
+    # manifest's checksum (legacy_info below), so fits made then are still found.
+    training_dataset = dataset_id(dataset_record(dataset, manifest_sha))
     methods: dict[str, Method] = {}
     fits: dict[str, dict] = {}
     train_seconds, reused = 0.0, True
@@ -440,11 +454,12 @@ def run_benchmark(config: RunConfig, log: Callable[[str], None] = print) -> RunO
                                ablation=config.ablation, processes=config.train_processes)
         identity = method.fit_identity(method_config)
         fit_info = {"method": cls.name, "config": identity, "config_hash": config_hash(identity),
-                    "dataset_manifest_sha256": manifest_sha, "category": category,
+                    "dataset": training_dataset, "category": category,
                     "setting": config.setting if cls.setting_specific_fit else None, "train_views": views,
                     "seed": config.seed, "ablation": config.ablation, "profile": profile.name}
-        seconds, was_reused = fit_or_load(method, train_data, method_config, fit_info, config.runs_dir, log)
-        folder = fit_folder(config.runs_dir, cls.name, category, fit_info)
+        legacy_info = {**{k: v for k, v in fit_info.items() if k != "dataset"}, "dataset_manifest_sha256": manifest_sha}
+        seconds, was_reused, folder = fit_or_load(method, train_data, method_config, fit_info, config.runs_dir, log,
+                                                  legacy_info=legacy_info)
         method.after_fit(train_data, method_config, folder, log)
         train_seconds += seconds
         reused = reused and was_reused

@@ -77,6 +77,49 @@ def test_a_fit_record_of_another_config_is_refused(tmp_path, fake_data):
         run_benchmark(config(tmp_path, fake_data, categories=("laptop",)), log=lambda s: None)
 
 
+def test_a_fit_survives_the_data_rendered_again_and_an_older_fit_folder_is_still_found(tmp_path, rendered_data):
+    import shutil
+
+    from benchmark.harness import fit_folder
+    from datagen.verify import sha256_of
+
+    # Another render of the same recipe: the same arrays, other file bytes (here the manifest's
+    # layout; a real re-render differs in its shards' checksums, which the manifest lists).
+    again = tmp_path / "again"
+    shutil.copytree(rendered_data, again)
+    manifest = json.loads((again / "manifest.json").read_text())
+    (again / "manifest.json").write_text(json.dumps(manifest, indent=1))
+    assert sha256_of(again / "manifest.json") != sha256_of(rendered_data / "manifest.json")
+
+    run = dict(categories=("laptop",))
+    ((_, _, first),) = run_benchmark(config(tmp_path, rendered_data, **run), log=lambda s: None).reports
+    lines = []
+    ((_, _, second),) = run_benchmark(config(tmp_path, again, **run), log=lines.append).reports
+    assert any("reusing the fit" in line for line in lines) and second["train_reused"]
+    assert second["method"]["fits"] == first["method"]["fits"]
+    assert second["dataset"]["manifest_sha256"] != first["dataset"]["manifest_sha256"]
+    assert [s["iou"] for s in second["samples"]] == [s["iou"] for s in first["samples"]]
+
+    # A fit made when the key held the render's checksum is reused from its own folder.
+    (fit_dir,) = (tmp_path / "runs" / "mean-shape" / "laptop").iterdir()
+    record = json.loads((fit_dir / FIT_RECORD).read_text())
+    legacy = {k: v for k, v in record["fit"].items() if k != "dataset"}
+    legacy["dataset_manifest_sha256"] = sha256_of(rendered_data / "manifest.json")
+    legacy_dir = fit_folder(tmp_path / "runs", "mean-shape", "laptop", legacy)
+    fit_dir.rename(legacy_dir)
+    (legacy_dir / FIT_RECORD).write_text(json.dumps({**record, "fit": legacy}))
+    lines = []
+    ((_, _, third),) = run_benchmark(config(tmp_path, rendered_data, reevaluate=True, **run),
+                                     log=lines.append).reports
+    assert any(f"reusing the fit in {legacy_dir}" in line for line in lines) and third["train_reused"]
+    assert third["method"]["fits"]["laptop"]["key"] == legacy_dir.name
+    assert list((tmp_path / "runs" / "mean-shape" / "laptop").iterdir()) == [legacy_dir]  # nothing fitted anew
+    # ... but only from the render it was made on: the other render's checksum names no folder.
+    lines = []
+    run_benchmark(config(tmp_path, again, reevaluate=True, **run), log=lines.append)
+    assert any("fitting into" in line for line in lines)
+
+
 def test_bad_data_is_refused_with_a_clear_error(tmp_path, fake_data):
     with pytest.raises(DatasetError, match="not a folder"):
         run_benchmark(config(tmp_path, tmp_path / "nowhere"), log=lambda s: None)
@@ -334,7 +377,7 @@ def test_a_fit_killed_and_resumed_reports_the_wall_time_of_every_attempt(tmp_pat
     first = json.loads(clock.read_text())["spent_s"]
     assert first >= 0.3
     lines = []
-    seconds, reused = fit_or_load(method, train, None, fit_info, tmp_path, log=lines.append)
+    seconds, reused, _ = fit_or_load(method, train, None, fit_info, tmp_path, log=lines.append)
     assert not reused and seconds >= first + 0.3 and any("has run" in line for line in lines)
     record = json.loads((clock.parent / "fit.json").read_text())
     assert record["complete"] and record["train_wall_s"] == seconds
