@@ -34,6 +34,8 @@ from __future__ import annotations
 
 import importlib
 import json
+import os
+import shutil
 import subprocess
 import sys
 from dataclasses import asdict, dataclass, field
@@ -54,6 +56,7 @@ from benchmark.methods import (
 from benchmark.metrics.parts import face_parts_from_vertices
 from benchmark.report import atomic_write_json
 from datagen.categories import load_profile
+from datagen.verify import sha256_of
 from training.calibration import DEFAULT_ITEMS
 
 #: Paper ablations the StrobeNet adapter knows (``--ablation``); the package must support them.
@@ -158,6 +161,7 @@ class StrobeNetAdapter(PackageAdapter):
     predicts_joints = True
     predicts_parts = True
     description = "StrobeNet (ICCV 2021), any number of views"
+    imports_models = True
 
     def fit(self, train_data: TrainData, config: AdapterConfig, out_dir: Path) -> None:
         train = self.entry("strobenet.train", "train_strobenet")
@@ -186,6 +190,23 @@ class StrobeNetAdapter(PackageAdapter):
         identity = asdict(config)
         identity["settings"] = {k: v for k, v in config.settings.items() if k not in STROBENET_AFTER_FIT}
         return identity
+
+    def import_fit(self, source: Path, train_data: TrainData, config: AdapterConfig, out_dir: Path) -> dict:
+        """A ``model.pt`` of ``strobenet train`` (e.g. a published one, ``models/laptop``) as the fit:
+        its training record (``run``) must be this fit's (``strobenet.api.check_trained_as``), the
+        profile's after-fit settings aside; copied to where :meth:`fit` writes its model."""
+        model = self.entry("strobenet.api", "load_model")(source)
+        self.entry("strobenet.api", "check_trained_as")(
+            model, source, profile=config.profile, settings=config.settings, category=train_data.category,
+            data_config_hash=train_data.dataset.config_hash, views=train_data.views, seed=train_data.seed,
+            ablation=train_data.ablation, ignore=STROBENET_AFTER_FIT)
+        target = Path(out_dir) / MODEL_FOLDER / "model.pt"
+        target.parent.mkdir(parents=True, exist_ok=True)
+        partial = target.with_name(f".{target.name}.tmp-{os.getpid()}")
+        shutil.copyfile(source, partial)
+        os.replace(partial, target)
+        self.load(train_data, config, out_dir)
+        return {"file": str(source), "sha256": sha256_of(target)}
 
     def after_fit(self, train_data: TrainData, config: AdapterConfig, out_dir: Path, log) -> None:
         """Per-part mesh levels as the profile's ``calibrate_parts`` asks: kept when the fit made them,

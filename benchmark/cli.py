@@ -164,6 +164,18 @@ def _counts_option(ctx, param, value):
     return tuple(dict.fromkeys(counts))
 
 
+def _model_option(ctx, param, value):
+    """``--model``: a model file, else the name of a published model (checked against its sha256)."""
+    if value is None or Path(value).is_file():
+        return None if value is None else Path(value)
+    from strobenet.published import published_model
+
+    try:
+        return published_model(value)
+    except ValueError as error:
+        raise click.BadParameter(f"{error} (or the path of a model.pt)") from error
+
+
 def _options_option(ctx, param, values):
     from datagen.cli_common import parse_assignments
 
@@ -209,8 +221,13 @@ def _options_option(ctx, param, values):
               help="Train each fit in this many DDP processes (torchrun); the same fit, faster on 2+ cores.")
 @click.option("--re-evaluate", "reevaluate", is_flag=True,
               help="Score every eval view count again, even one with a report of the same fit, data and code.")
+@click.option("--model", "model", default=None, metavar="NAME|FILE", callback=_model_option,
+              help="Score this trained model instead of fitting: a published one (models/index.toml, e.g. "
+                   "laptop) or a model.pt. It must have been trained as this run's fit would be (profile, "
+                   "--seed, --views, --ablation, the data's recipe), else it is refused naming the field; it is "
+                   "stored as that fit, so later runs and `benchmark suite` reuse it.")
 def run(method, category, setting, views, eval_views, profile, data, eval_data, ablation, seed, options, reports, runs,
-        data_cache, verify, gallery, workers, train_processes, reevaluate):
+        data_cache, verify, gallery, workers, train_processes, reevaluate, model):
     """Fit METHOD per category, evaluate it on the test split, write run reports, update the leaderboard.
 
     One report per eval view count (REPORTS/runs/*.json, validated against
@@ -224,6 +241,7 @@ def run(method, category, setting, views, eval_views, profile, data, eval_data, 
       benchmark run --method strobenet --views 2 --eval-views 1,2,4,6 --profile cpu --category laptop
       benchmark run --method strobenet --views 2 --profile cpu --category laptop --train-processes 2
       benchmark run --method strobenet --views 2 --profile cpu --category laptop --eval-data data/real-laptops
+      benchmark run --method strobenet --views 2 --profile cpu --category laptop --model laptop   # no training
     """
     from benchmark.harness import RunConfig, run_benchmark
     from benchmark.methods import MethodUnavailableError
@@ -233,7 +251,8 @@ def run(method, category, setting, views, eval_views, profile, data, eval_data, 
     config = RunConfig(method=method, categories=categories, setting=setting, views=views, eval_views=eval_views,
                        profile=profile, data=data, eval_data=eval_data, data_cache=data_cache, runs_dir=runs,
                        reports_dir=reports, seed=seed, ablation=ablation, method_options=options, verify=verify,
-                       gallery=gallery, workers=workers, train_processes=train_processes, reevaluate=reevaluate)
+                       gallery=gallery, workers=workers, train_processes=train_processes, reevaluate=reevaluate,
+                       model=model)
     try:
         outcome = user_errors(run_benchmark)(config, log=lambda line: click.echo(line, err=True))
     except MethodUnavailableError as error:
@@ -242,8 +261,10 @@ def run(method, category, setting, views, eval_views, profile, data, eval_data, 
         if report["status"] != "complete":
             click.echo(f"{report['method']['name']} {q} view(s): {report['note']}  ({path})")
             continue
-        click.echo(f"{report['method']['name']} {report['setting']} {q} view(s), profile {profile}: "
-                   f"train {report['wall_time_s']['train']:.1f} s{' (reused)' if report['train_reused'] else ''}, "
+        imported = [f["imported"]["file"] for f in (report["method"].get("fits") or {}).values() if f.get("imported")]
+        trained = (f"fit imported from {', '.join(imported)}" if imported else
+                   f"train {report['wall_time_s']['train']:.1f} s{' (reused)' if report['train_reused'] else ''}")
+        click.echo(f"{report['method']['name']} {report['setting']} {q} view(s), profile {profile}: {trained}, "
                    f"eval {report['wall_time_s']['eval']:.1f} s{' (report reused)' if q in outcome.reused else ''}")
         if report.get("eval_dataset"):
             click.echo(f"  trained on {report['dataset']['root']}, tested on {_describe(report['eval_dataset'])}")

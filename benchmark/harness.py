@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import fcntl
 import os
+import shutil
 import threading
 import time
 from collections.abc import Callable, Iterator
@@ -154,7 +155,10 @@ class RunConfig:
     method_options: overrides of the method's config fields; verify: full ``datagen verify``;
     gallery: write reconstruction PNGs; workers: datagen render processes;
     train_processes: processes a fit trains in (torchrun, PyTorch DDP) where the method can;
-    reevaluate: score eval view counts again even where a report of the same fit, data and code exists.
+    reevaluate: score eval view counts again even where a report of the same fit, data and code exists;
+    model: a trained model file that stands for the fit instead of fitting (``--model``; methods
+    with ``imports_models``): it must have been trained as this run's fit would be, and is
+    stored as that fit, so later runs reuse it.
     """
 
     method: str
@@ -176,6 +180,7 @@ class RunConfig:
     workers: int = 1
     train_processes: int = 1
     reevaluate: bool = False
+    model: Path | None = None
 
 
 @dataclass
@@ -312,12 +317,16 @@ def fit_folder(runs_dir: Path, method: str, category: str, fit_info: dict) -> Pa
 
 
 def fit_or_load(method: Method, train_data: TrainData, method_config, fit_info: dict, runs_dir: Path,
-                log: Callable[[str], None], legacy_info: dict | None = None) -> tuple[float, bool, Path]:
+                log: Callable[[str], None], legacy_info: dict | None = None,
+                source: Path | None = None) -> tuple[float, bool, Path]:
     """Fit ``method`` (or reload its finished fit); returns (fit wall seconds, reused, fit folder).
 
     ``legacy_info`` is how an older version described the same fit: its finished fit, in its own
-    folder, is reused when there is none under ``fit_info``'s key (nothing is moved or renamed)."""
+    folder, is reused when there is none under ``fit_info``'s key (nothing is moved or renamed).
+    ``source``: a trained model that stands for the fit (:func:`fit_from_model`)."""
     fit_dir = fit_folder(runs_dir, method.name, train_data.category, fit_info)
+    if source is not None:
+        return fit_from_model(method, train_data, method_config, fit_info, fit_dir, Path(source), log), True, fit_dir
     recorded = (fit_dir / FIT_RECORD).exists()
     if not recorded and legacy_info is not None:
         legacy_dir = fit_folder(runs_dir, method.name, train_data.category, legacy_info)
@@ -343,6 +352,40 @@ def fit_or_load(method: Method, train_data: TrainData, method_config, fit_info: 
                                                  "date": now_iso(), "code_version": code_version(),
                                                  "train_processes": train_data.processes})
     return seconds, False, fit_dir
+
+
+def fit_from_model(method: Method, train_data: TrainData, method_config, fit_info: dict, fit_dir: Path,
+                   source: Path, log: Callable[[str], None]) -> float:
+    """Store the trained model ``source`` as the fit ``fit_info`` (:meth:`Method.import_fit`, which
+    refuses a model trained otherwise) and load it; returns 0.0, the fit seconds recorded (the
+    model file holds no wall time). Its record names the file and its sha256 (``imported``), and
+    the run reports carry them with the fit. The same model imported before is reloaded; another
+    fit already in the folder is refused, not replaced."""
+    record_path = fit_dir / FIT_RECORD
+    if not source.is_file():
+        raise ValueError(f"--model {source}: no such file")
+    wanted = sha256_of(source)
+    if record_path.exists():
+        record = read_json(record_path, "fit record")
+        imported = (record.get("imported") or {}) if isinstance(record, dict) else {}
+        if isinstance(record, dict) and record.get("fit") == fit_info and imported.get("sha256") == wanted:
+            return _reload_fit(method, train_data, method_config, fit_info, fit_dir, log) or 0.0
+        made = f"imported from {imported['file']}" if imported.get("file") else "fitted"
+        raise ValueError(f"{fit_dir}: another fit of this config is stored here ({made}); score it without "
+                         f"--model, or delete the folder to score {source}")
+    fit_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        with fit_lock(fit_dir):
+            provenance = method.import_fit(source, train_data, method_config, fit_dir)
+            atomic_write_json(record_path, {"fit": fit_info, "complete": True, "train_wall_s": 0.0,
+                                            "imported": provenance, "date": now_iso(),
+                                            "code_version": code_version(), "train_processes": None})
+    except BaseException:
+        if not record_path.exists() and {p.name for p in fit_dir.iterdir()} <= {FIT_LOCK}:
+            shutil.rmtree(fit_dir, ignore_errors=True)  # refused before anything was stored: leave no folder
+        raise
+    log(f"{method.name} {train_data.category}: the fit is {source} (sha256 {wanted[:12]}), stored in {fit_dir}")
+    return 0.0
 
 
 def _reload_fit(method: Method, train_data: TrainData, method_config, fit_info: dict, fit_dir: Path,
@@ -407,6 +450,12 @@ def run_benchmark(config: RunConfig, log: Callable[[str], None] = print) -> RunO
     views, eval_views = check_method_options(cls, config)
     if config.seed < 0:
         raise ValueError(f"seed must be >= 0, got {config.seed}")
+    if config.model is not None and not cls.imports_models:
+        from benchmark.methods import method_names
+
+        able = [name for name in method_names() if get_method(name).imports_models]
+        raise ValueError(f"--model: method {cls.name!r} cannot stand a trained model in for its fit; "
+                         f"methods that can: {', '.join(able) or 'none'}")
 
     if config.data is not None:
         dataset = open_dataset(config.data)
@@ -443,6 +492,10 @@ def run_benchmark(config: RunConfig, log: Callable[[str], None] = print) -> RunO
     # arrays and other shard checksums, and its fits stay valid. Until 2026-12-23 the key held the
     # manifest's checksum (legacy_info below), so fits made then are still found.
     training_dataset = dataset_id(dataset_record(dataset, manifest_sha))
+    if config.model is not None and training_dataset != str(dataset.config_hash or "")[:12]:
+        raise ValueError(f"--model: the training data {dataset.root} is not named by a recipe (origin "
+                         f"{dataset_origin(dataset).get('kind')}, config hash {dataset.config_hash!r}); a model's "
+                         "record names the recipe it was trained on, so it stands for fits on procedural data only")
     methods: dict[str, Method] = {}
     fits: dict[str, dict] = {}
     train_seconds, reused = 0.0, True
@@ -459,7 +512,7 @@ def run_benchmark(config: RunConfig, log: Callable[[str], None] = print) -> RunO
                     "seed": config.seed, "ablation": config.ablation, "profile": profile.name}
         legacy_info = {**{k: v for k, v in fit_info.items() if k != "dataset"}, "dataset_manifest_sha256": manifest_sha}
         seconds, was_reused, folder = fit_or_load(method, train_data, method_config, fit_info, config.runs_dir, log,
-                                                  legacy_info=legacy_info)
+                                                  legacy_info=legacy_info, source=config.model)
         method.after_fit(train_data, method_config, folder, log)
         train_seconds += seconds
         reused = reused and was_reused
@@ -541,7 +594,8 @@ def fit_reference(fit_dir: Path) -> dict:
     """Which fit a report's numbers come from: its folder's key and the date its record was written
     (a fit made again into the same folder, e.g. by a method that cannot reload, gets a new date)."""
     record = read_json(Path(fit_dir) / FIT_RECORD, "fit record")
-    return {"key": Path(fit_dir).name, "date": str(record.get("date"))}
+    imported = {"imported": record["imported"]} if record.get("imported") else {}
+    return {"key": Path(fit_dir).name, "date": str(record.get("date")), **imported}
 
 
 #: The fields of a run report that must match for an evaluation to be reused (see find_reusable_report).

@@ -150,6 +150,8 @@ class Method(ABC):
     predicts_joints: ClassVar[bool] = False
     predicts_parts: ClassVar[bool] = False
     description: ClassVar[str] = ""
+    #: True when a trained model can stand for a fit (``benchmark run --model``, :meth:`import_fit`).
+    imports_models: ClassVar[bool] = False
 
     @property
     def num_views_supported(self) -> tuple[int, ...] | None:
@@ -184,6 +186,14 @@ class Method(ABC):
         """Restore the finished :meth:`fit` of the same arguments from ``out_dir``; raise ValueError
         when what is there is corrupt or was fitted otherwise. The default cannot: fit again."""
         raise NotImplementedError(f"{self.name} cannot reload a fit")
+
+    def import_fit(self, source: Path, train_data: TrainData, config, out_dir: Path) -> dict:
+        """Make ``out_dir`` hold the fit that the trained model file ``source`` stands for, as
+        :meth:`fit` would have left it, and load it; return its provenance ``{"file", "sha256"}``.
+        Raise ValueError naming the field when ``source`` was trained otherwise than this fit
+        would be (another profile, seed, view count, ablation or data recipe), before writing
+        anything. The default cannot (only methods with ``imports_models``)."""
+        raise NotImplementedError(f"{self.name} cannot stand a trained model in for a fit")
 
     @abstractmethod
     def predict(self, views: list[View]) -> Prediction:

@@ -58,8 +58,9 @@ class SuiteEntry:
         Operational options (render and training processes, gallery PNGs, full verification) are left out, so
         resuming with other ones skips what is done."""
         fields = {k: v for k, v in asdict(self.config).items() if k not in OPERATIONAL_FIELDS}
-        if fields["eval_data"] is None:  # keys of in-distribution entries stay those made before --eval-data
-            del fields["eval_data"]
+        for name in ("eval_data", "model"):  # keys stay those made before these fields existed
+            if fields[name] is None:
+                del fields[name]
         method = get_method(self.config.method)()
         fields["method_config"] = asdict(method.make_config(self.config.profile, self.config.method_options))
         text = json.dumps(fields, sort_keys=True, default=str)

@@ -11,11 +11,13 @@ A checkpoint is a file written by ``strobenet train`` (``model.pt``, or a stage'
 
 from __future__ import annotations
 
+import json
+from dataclasses import MISSING, fields
 from pathlib import Path
 
 import torch
 
-from strobenet.config import StrobeNetConfig
+from strobenet.config import Profile, StrobeNetConfig
 from strobenet.model import StrobeNet
 from strobenet.reconstruction import Reconstruction
 from training.loop import CHECKPOINT_NAME, load_checkpoint, save_checkpoint
@@ -26,7 +28,8 @@ MODEL_NAME = "model.pt"
 #: Stage folders of a run, latest first (where a run folder's weights are looked for).
 STAGE_FOLDERS = ("union", "end_to_end", "stage1")
 
-__all__ = ["load_model", "save_model", "resolve_checkpoint", "Reconstruction", "StrobeNet", "MODEL_NAME"]
+__all__ = ["load_model", "save_model", "resolve_checkpoint", "check_trained_as", "Reconstruction", "StrobeNet",
+           "MODEL_NAME"]
 
 
 def resolve_checkpoint(path: str | Path) -> Path:
@@ -74,3 +77,38 @@ def load_model(checkpoint: str | Path, device: str | torch.device = "cpu") -> St
         raise ValueError(f"{path}: weights do not fit the model of its config: {str(error).splitlines()[0]}") from error
     model.run_info = state.get("run", {})
     return model.to(device).eval()
+
+
+def check_trained_as(model: StrobeNet, where: str | Path, *, profile: str, settings: dict, category: str,
+                     data_config_hash: str, views: int, seed: int, ablation: str | None,
+                     ignore: tuple[str, ...] = ()) -> None:
+    """Raise ValueError, naming the field, unless ``model`` (from :func:`load_model` of ``where``)
+    was trained as ``strobenet train`` would train it now with these arguments: the profile
+    ``profile`` whose file holds ``settings`` (resolved as training resolves it; ``ignore``: its
+    fields applied after training, not part of it), no ``--set`` overrides, on a dataset of
+    recipe ``data_config_hash`` (``datagen.config.RenderConfig.hash``), ``category``, ``views``,
+    ``seed`` and ``ablation``. A profile field the record lacks (a model from before the field
+    existed) counts as its default, which is what that training used."""
+    run = getattr(model, "run_info", None) or {}
+    if not run.get("profile") or not run.get("data"):
+        raise ValueError(f"{where}: field 'run': the model has no training record (profile, data); it cannot "
+                         "stand for a fit")
+    normal = lambda value: json.loads(json.dumps(value, default=str))  # noqa: E731  tuples and lists alike
+    wanted = normal(Profile.from_dict(profile, settings).to_dict())
+    defaults = {f.name: normal(f.default if f.default is not MISSING else f.default_factory())
+                for f in fields(Profile) if f.default is not MISSING or f.default_factory is not MISSING}
+    recorded = normal(run["profile"])
+    for key in sorted((set(wanted) | set(recorded)) - set(ignore)):
+        have = recorded.get(key, defaults.get(key))
+        if have != wanted.get(key, defaults.get(key)):
+            raise ValueError(f"{where}: field 'run.profile.{key}': the model was trained with {have!r}, the "
+                             f"{profile!r} profile now has {wanted.get(key)!r}")
+    expected = {"profile_overrides": {}, "data.config_hash": data_config_hash, "data.category": category,
+                "data.views": views, "seed": seed, "ablation": ablation}
+    for key, value in expected.items():
+        have = run
+        for part in key.split("."):
+            have = have.get(part) if isinstance(have, dict) else None
+        if normal(have) != normal(value):
+            raise ValueError(f"{where}: field 'run.{key}': the model was trained with {have!r}, this fit is of "
+                             f"{value!r}")

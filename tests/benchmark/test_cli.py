@@ -88,6 +88,8 @@ def test_run_with_the_input_setting_and_a_gallery(tmp_path, rendered_data):
     (("--method", "mean-shape", "--profile", "huge"), "Unknown profile 'huge'. Valid values are: cpu, paper, smoke"),
     (("--method", "mean-shape", "--eval-views", "0,2"), "expected comma-separated view counts >= 1"),
     (("--method", "mean-shape", "--set", "resolution"), "expected FIELD=VALUE"),
+    (("--method", "strobenet", "--views", "2", "--model", "sofa"),
+     "Unknown published model 'sofa'. Valid values are: eyeglasses, laptop, oven (or the path of a model.pt)"),
 ])
 def test_bad_options_exit_2_with_the_valid_values(tmp_path, args, message):
     result = invoke("run", *args, "--data", tmp_path)
@@ -137,6 +139,8 @@ def test_method_specific_refusals_exit_2(tmp_path, fake_data):
     assert result.exit_code == 2 and "Valid values are: canonical" in result.output
     result = invoke("run", "--method", "strobenet", "--data", fake_data)
     assert result.exit_code == 2 and "--views is required for method 'strobenet'" in result.output
+    result = invoke("run", "--method", "occnet-c", "--views", "1", "--data", fake_data, "--model", "laptop")
+    assert result.exit_code == 2 and "--model: method 'occnet-c' cannot stand a trained model in" in result.output
 
 
 def test_an_unavailable_method_says_so(tmp_path, fake_data, monkeypatch):

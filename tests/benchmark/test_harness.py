@@ -334,6 +334,58 @@ def test_per_part_mesh_levels_are_chosen_for_a_finished_fit_without_fitting_agai
 
 
 @pytest.mark.slow
+def test_a_trained_model_stands_for_its_fit_and_one_trained_otherwise_is_refused(tmp_path, rendered_data, fake_data):
+    """``--model``: the model.pt of a fit, given to a run with no fits, is stored as that same fit
+    (same key) and scores exactly what the fit scored; later runs reuse it; a model trained with
+    another seed or view count is refused naming the field, leaving no folder behind."""
+    import shutil
+
+    from datagen.verify import sha256_of
+
+    why = _real_package_ready("strobenet")
+    if why:
+        pytest.skip(why)
+    run = dict(method="strobenet", views=1, categories=("laptop",), method_options={})
+    ((_, _, fitted),) = run_benchmark(config(tmp_path, rendered_data, **run), log=lambda s: None).reports
+    (model,) = (tmp_path / "runs" / "strobenet" / "laptop").glob("*/model/model.pt")
+    trained = tmp_path / "trained.pt"
+    shutil.copyfile(model, trained)
+
+    fresh = dict(run, runs_dir=tmp_path / "fresh-runs", reports_dir=tmp_path / "fresh-reports")
+    lines = []
+    ((_, path, imported),) = run_benchmark(config(tmp_path, rendered_data, model=trained, **fresh),
+                                           log=lines.append).reports
+    assert any(f"the fit is {trained}" in line for line in lines)
+    fit = imported["method"]["fits"]["laptop"]
+    assert fit["key"] == fitted["method"]["fits"]["laptop"]["key"]
+    assert fit["imported"] == {"file": str(trained), "sha256": sha256_of(trained)}
+    assert read_report(path)["method"]["fits"]["laptop"]["imported"]["sha256"] == sha256_of(trained)  # schema-valid
+    assert imported["train_reused"] is True and imported["wall_time_s"]["train"] == 0.0
+    assert [(s["iou"], s["cd"]) for s in imported["samples"]] == [(s["iou"], s["cd"]) for s in fitted["samples"]]
+    assert imported["method"]["fitted"] == fitted["method"]["fitted"]
+
+    for model_option in (trained, None):  # the same model again, and no model: both reuse the stored fit
+        lines = []
+        ((_, _, again),) = run_benchmark(config(tmp_path, rendered_data, model=model_option, reevaluate=True,
+                                                **fresh), log=lines.append).reports
+        assert any("reusing the fit" in line for line in lines) and again["method"]["fits"]["laptop"] == fit
+
+    folders = lambda: sorted((tmp_path / "fresh-runs" / "strobenet" / "laptop").iterdir())  # noqa: E731
+    before = folders()
+    for fields, message in (({"seed": 1}, r"field 'run\.seed': the model was trained with 0, this fit is of 1"),
+                            ({"views": 2}, r"field 'run\.data\.views': the model was trained with 1, this fit is of 2")):
+        with pytest.raises(ValueError, match=message):
+            run_benchmark(config(tmp_path, rendered_data, model=trained, **{**fresh, **fields}), log=lambda s: None)
+        assert folders() == before
+    with pytest.raises(ValueError, match=r"another fit of this config is stored here \(fitted\)"):
+        run_benchmark(config(tmp_path, rendered_data, model=trained, **run), log=lambda s: None)
+    with pytest.raises(ValueError, match="--model: method 'mean-shape' cannot stand a trained model in"):
+        run_benchmark(config(tmp_path, rendered_data, model=trained, categories=("laptop",)), log=lambda s: None)
+    with pytest.raises(ValueError, match="is not named by a recipe"):
+        run_benchmark(config(tmp_path, fake_data, model=trained, **fresh), log=lambda s: None)
+
+
+@pytest.mark.slow
 def test_a_fit_trained_in_two_ddp_processes_is_the_same_fit_as_one_process_would_make(tmp_path, rendered_data):
     why = _real_package_ready("strobenet")
     if why:

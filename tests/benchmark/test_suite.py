@@ -162,7 +162,7 @@ def test_every_run_field_is_either_part_of_a_suite_entrys_identity_or_operationa
 
     identity = {f.name for f in fields(RunConfig)} - set(suite_module.OPERATIONAL_FIELDS)
     assert identity == {"method", "categories", "setting", "views", "eval_views", "profile", "data", "data_cache",
-                        "runs_dir", "reports_dir", "seed", "ablation", "method_options", "eval_data"}
+                        "runs_dir", "reports_dir", "seed", "ablation", "method_options", "eval_data", "model"}
 
 
 def test_eval_data_makes_other_entries_and_leaves_the_in_distribution_keys_as_they_were(tmp_path):
@@ -175,7 +175,7 @@ def test_eval_data_makes_other_entries_and_leaves_the_in_distribution_keys_as_th
     (entry,) = select_entries(plan_suite(RunConfig(method="strobenet", profile="smoke")), ("table1",), (2,),
                               ("strobenet",))
     fields = {k: v for k, v in asdict(entry.config).items()
-              if k not in suite_module.OPERATIONAL_FIELDS and k != "eval_data"}  # a key made before --eval-data
+              if k not in suite_module.OPERATIONAL_FIELDS and k not in ("eval_data", "model")}  # made before both
     fields["method_config"] = asdict(get_method("strobenet")().make_config("smoke", {}))
     before = hashlib.sha256(json.dumps(fields, sort_keys=True, default=str).encode()).hexdigest()[:16]
     assert entry.key == before

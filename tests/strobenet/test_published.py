@@ -77,3 +77,26 @@ def test_reconstruct_with_the_published_laptop_model(laptop_photos, tmp_path):
     both = CliRunner().invoke(main, ["reconstruct", "--model", "laptop", "--checkpoint", "x", *laptop_photos,
                                      "--out", str(tmp_path / "r2")])
     assert both.exit_code == 2 and "exactly one of --checkpoint and --model" in both.output
+
+
+@pytest.mark.parametrize("name", ["laptop", "oven", "eyeglasses"])
+def test_each_published_model_stands_for_the_benchmark_fit_it_came_from(name):
+    """`benchmark run --method strobenet --model NAME` (the benchmark's `cpu` profile, 2 views,
+    seed 0) stores the published file as that fit: its training record must still be the `cpu`
+    StrobeNet profile's and its data the benchmark `cpu` recipe's. An edited profile, or a datagen
+    version that changes the recipe, fails here until the model is trained and published again."""
+    from benchmark.adapters import STROBENET_AFTER_FIT
+    from benchmark.profiles import load_profile as load_benchmark_profile
+    from datagen.categories import load_profile
+    from strobenet.api import check_trained_as
+
+    entry = published_models()[name]
+    data = load_benchmark_profile("cpu").data
+    recipe = RenderConfig.from_dict({"seed": 0, **data, "categories": [entry["category"]]}).hash
+    model = load_model(published_model(name))
+    check_trained_as(model, name, profile="cpu", settings=load_profile("strobenet", "cpu"), category=entry["category"],
+                     data_config_hash=recipe, views=2, seed=0, ablation=None, ignore=STROBENET_AFTER_FIT)
+    with pytest.raises(ValueError, match=r"field 'run\.seed': the model was trained with 0, this fit is of 1"):
+        check_trained_as(model, name, profile="cpu", settings=load_profile("strobenet", "cpu"),
+                         category=entry["category"], data_config_hash=recipe, views=2, seed=1, ablation=None,
+                         ignore=STROBENET_AFTER_FIT)
