@@ -519,7 +519,14 @@ def suite(profile, category, data, eval_data, seed, reports, runs, data_cache, w
       benchmark suite --profile cpu --category laptop --eval-data data/real-laptops   # the same fits, on real assets
     """
     from benchmark.harness import RunConfig
-    from benchmark.suite import estimate_minutes, load_state, plan_suite, run_suite, select_entries
+    from benchmark.suite import (
+        estimate_minutes,
+        fits_to_make,
+        load_state,
+        plan_suite,
+        run_suite,
+        select_entries,
+    )
     from datagen.cli_common import user_errors
 
     categories = None if category == "all" else tuple(c.strip() for c in category.split(",") if c.strip())
@@ -531,12 +538,18 @@ def suite(profile, category, data, eval_data, seed, reports, runs, data_cache, w
     entries = user_errors(select_entries)(plan_suite(base), table_names, views_filter, method_names)
     if dry_run:
         done = user_errors(load_state)(base)["done"]
-        for entry in entries:
-            mark = "done" if entry.key in done else "todo"
-            click.echo(f"[{mark}] {entry.describe()}")
-        n = len(categories) if categories else 3
         todo = [e for e in entries if e.key not in done]
-        click.echo(f"{len(todo)} of {len(entries)} runs to do; about {estimate_minutes(todo, profile, n, train_processes) / 60:.1f} h "
+        to_fit = user_errors(fits_to_make)(todo)
+        for entry in entries:
+            if entry.key in done:
+                click.echo(f"[done] {entry.describe()}")
+            else:
+                fit = ("fits: to make" if to_fit[entry.key] else "fits: finished, reused") if entry.fits else \
+                    "fits: an earlier entry's"
+                click.echo(f"[todo] {entry.describe()}  ({fit})")
+        n = len(categories) if categories else 3
+        minutes = estimate_minutes(todo, profile, n, train_processes, to_fit)
+        click.echo(f"{len(todo)} of {len(entries)} runs to do; about {minutes / 60:.1f} h "
                    f"on this 2-core machine for {n} categor{'y' if n == 1 else 'ies'} (profile {profile})")
         return
     results = user_errors(run_suite)(base, log=lambda line: click.echo(line, err=True), tables=table_names,

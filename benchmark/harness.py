@@ -282,24 +282,30 @@ def verify_full(dataset: Dataset) -> None:
         raise DatasetError(f"{report.summary()}: {shown}")
 
 
+def profile_recipe(profile: Profile, categories: list[str]):
+    """The :class:`datagen.config.RenderConfig` of the profile's ``[data]`` for ``categories``
+    (seed 0 unless the profile gives one: every fit seed trains on the same data)."""
+    from datagen.config import RenderConfig
+
+    try:
+        return RenderConfig.from_dict({"seed": 0, **profile.data, "categories": list(categories)})
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"{profile.path}: field 'data': {error}") from error
+
+
 def render_profile_dataset(profile: Profile, categories: list[str], cache: Path, workers: int,
                            log: Callable[[str], None]) -> Path:
     """Render (or reuse) the profile's dataset of ``categories`` under ``cache`` (seeded by the
     profile's ``[data]`` seed, 0 when it has none: every fit seed trains on the same data); returns
     its folder."""
     from datagen.categories import category_names
-    from datagen.config import RenderConfig
     from datagen.render.job import run
 
     valid = category_names()
     unknown = [c for c in categories if c not in valid]
     if unknown:
         raise ValueError(f"Unknown category {', '.join(map(repr, unknown))}. Valid values are: {', '.join(valid)}")
-    fields = {"seed": 0, **profile.data, "categories": list(categories)}
-    try:
-        config = RenderConfig.from_dict(fields)
-    except (TypeError, ValueError) as error:
-        raise ValueError(f"{profile.path}: field 'data': {error}") from error
+    config = profile_recipe(profile, categories)
     out = Path(cache) / f"{profile.name}-{config.hash}"
     if not (out / MANIFEST_NAME).exists():
         log(f"rendering the {profile.name} profile's dataset of {', '.join(categories)} into {out} "
@@ -414,6 +420,59 @@ def _reload_fit(method: Method, train_data: TrainData, method_config, fit_info: 
     return float(record.get("train_wall_s", 0.0))
 
 
+def fit_description(method: Method, method_config, config: RunConfig, category: str, views: int | None,
+                    dataset: str, manifest_sha: str | None) -> tuple[dict, dict | None]:
+    """(what names the fit of ``category`` that ``config`` makes, hashed into its folder's key; how
+    fits made before 2026-12-23 named it, by the training data's manifest checksum, or None when
+    that is not known). ``dataset``: the training data's :func:`benchmark.leaderboard.dataset_id`."""
+    identity = method.fit_identity(method_config)
+    info = {"method": method.name, "config": identity, "config_hash": config_hash(identity), "dataset": dataset,
+            "category": category, "setting": config.setting if method.setting_specific_fit else None,
+            "train_views": views, "seed": config.seed, "ablation": config.ablation, "profile": config.profile}
+    legacy = None if manifest_sha is None else \
+        {**{k: v for k, v in info.items() if k != "dataset"}, "dataset_manifest_sha256": manifest_sha}
+    return info, legacy
+
+
+def finished_fits(config: RunConfig) -> dict[str, bool]:
+    """Per category of ``config``, whether its fit is already finished in ``config.runs_dir`` (so a
+    run of it trains nothing), found as :func:`run_benchmark` would look, without rendering or
+    checking any data (``benchmark suite --dry-run``). The profile's dataset need not be rendered:
+    its recipe names the fits."""
+    from datagen.categories import category_names
+
+    cls = get_method(config.method)
+    profile = load_profile(config.profile)
+    views, _ = check_method_options(cls, config)
+    if config.data is not None:
+        dataset = open_dataset(config.data)
+        categories = resolve_categories(config.categories, dataset.categories, str(config.data))
+        manifest_sha = sha256_of(dataset.manifest_path)
+        training = dataset_id(dataset_record(dataset, manifest_sha))
+    else:
+        categories = resolve_categories(config.categories, category_names(), "datagen")
+        recipe = profile_recipe(profile, categories).hash
+        manifest = Path(config.data_cache) / f"{profile.name}-{recipe}" / MANIFEST_NAME
+        manifest_sha = sha256_of(manifest) if manifest.is_file() else None
+        training = recipe[:12]
+    done = {}
+    for category in categories:
+        method = cls()
+        info, legacy = fit_description(method, method.make_config(profile.name, config.method_options), config,
+                                       category, views, training, manifest_sha)
+        done[category] = any(_finished(fit_folder(config.runs_dir, cls.name, category, d), d)
+                             for d in (info, legacy) if d is not None)
+    return done
+
+
+def _finished(fit_dir: Path, fit_info: dict) -> bool:
+    try:
+        record = read_json(fit_dir / FIT_RECORD, "fit record")
+    except (OSError, ReportError):
+        return False
+    return isinstance(record, dict) and record.get("fit") == fit_info and record.get("complete") is True
+
+
 # ------------------------------------------------------------------ run
 def resolve_categories(requested: tuple[str, ...] | None, available: list[str], where: str) -> list[str]:
     if not requested or tuple(requested) == ("all",):
@@ -505,12 +564,8 @@ def run_benchmark(config: RunConfig, log: Callable[[str], None] = print) -> RunO
         method_config = method.make_config(profile.name, config.method_options)
         train_data = TrainData(dataset, category, config.setting, views, config.seed, profile.name,
                                ablation=config.ablation, processes=config.train_processes)
-        identity = method.fit_identity(method_config)
-        fit_info = {"method": cls.name, "config": identity, "config_hash": config_hash(identity),
-                    "dataset": training_dataset, "category": category,
-                    "setting": config.setting if cls.setting_specific_fit else None, "train_views": views,
-                    "seed": config.seed, "ablation": config.ablation, "profile": profile.name}
-        legacy_info = {**{k: v for k, v in fit_info.items() if k != "dataset"}, "dataset_manifest_sha256": manifest_sha}
+        fit_info, legacy_info = fit_description(method, method_config, config, category, views, training_dataset,
+                                                manifest_sha)
         seconds, was_reused, folder = fit_or_load(method, train_data, method_config, fit_info, config.runs_dir, log,
                                                   legacy_info=legacy_info, source=config.model)
         method.after_fit(train_data, method_config, folder, log)

@@ -121,16 +121,28 @@ def select_entries(entries: list[SuiteEntry], tables=None, views=None, methods=N
     return out
 
 
-def estimate_minutes(entries: list[SuiteEntry], profile: str, categories: int, processes: int = 1) -> float:
+def estimate_minutes(entries: list[SuiteEntry], profile: str, categories: int, processes: int = 1,
+                     fits_to_make: dict[str, int] | None = None) -> float:
+    """Minutes ``entries`` take on the 2-core machine; ``fits_to_make``: per entry key, how many of
+    its categories' fits are not finished yet (default: all ``categories``)."""
     fits = FIT_MINUTES.get(profile, FIT_MINUTES["cpu"])
     total = 0.0
     for entry in entries:
         family = "occnet" if entry.config.method.startswith("occnet") else entry.config.method
         if entry.fits:
             speedup = TWO_PROCESS_SPEEDUP.get(family, 1.0) if processes >= 2 else 1.0
-            total += fits.get(family, 0.0) * categories / speedup
+            to_make = categories if fits_to_make is None else fits_to_make.get(entry.key, categories)
+            total += fits.get(family, 0.0) * to_make / speedup
         total += EVAL_MINUTES.get(profile, 2.0) * categories * len(entry.config.eval_views or (1,))
     return total
+
+
+def fits_to_make(entries: list[SuiteEntry]) -> dict[str, int]:
+    """Per entry key, how many of its categories' fits are not finished in its runs folder
+    (:func:`benchmark.harness.finished_fits`; an entry that shares an earlier one's fit counts 0)."""
+    from benchmark.harness import finished_fits
+
+    return {e.key: sum(not done for done in finished_fits(e.config).values()) if e.fits else 0 for e in entries}
 
 
 def _state_path(base: RunConfig) -> Path:

@@ -95,9 +95,9 @@ def test_an_edited_training_profile_redoes_that_methods_runs(tmp_path, monkeypat
 
 def test_dry_run_prints_the_plan_and_an_estimate(tmp_path):
     result = CliRunner().invoke(main, ["suite", "--profile", "cpu", "--category", "laptop", "--dry-run",
-                                       "--reports", str(tmp_path)])
+                                       "--reports", str(tmp_path), "--runs", str(tmp_path / "runs")])
     assert result.exit_code == 0, result.output
-    assert result.output.count("[todo]") == 17
+    assert result.output.count("[todo]") == 17 and "fits: finished" not in result.output
     assert "17 of 17 runs to do; about" in result.output and "1 category" in result.output
     bad = CliRunner().invoke(main, ["suite", "--profile", "huge", "--dry-run"])
     assert bad.exit_code == 2 and "Valid values are" in bad.output
@@ -150,9 +150,36 @@ def test_a_selection_keeps_the_chosen_tables_and_view_counts_and_refits_what_it_
 
 def test_dry_run_of_a_selection(tmp_path):
     result = CliRunner().invoke(main, ["suite", "--profile", "cpu", "--category", "laptop", "--views", "2",
-                                       "--tables", "table1,scaling", "--dry-run", "--reports", str(tmp_path)])
+                                       "--tables", "table1,scaling", "--dry-run", "--reports", str(tmp_path),
+                                       "--runs", str(tmp_path / "runs")])
     assert result.exit_code == 0, result.output
     assert result.output.count("[todo]") == 4 and "4 of 4 runs to do" in result.output
+
+
+def test_the_dry_run_knows_finished_fits_without_rendering_and_leaves_them_out_of_the_estimate(tmp_path):
+    from benchmark.harness import finished_fits, run_benchmark
+    from benchmark.suite import estimate_minutes, fits_to_make
+
+    base = RunConfig(method="mean-shape", profile="smoke", categories=("laptop",), data_cache=tmp_path / "cache",
+                     runs_dir=tmp_path / "runs", reports_dir=tmp_path / "reports")
+    assert finished_fits(base) == {"laptop": False}
+    assert not (tmp_path / "cache").exists()  # the recipe names the fit: nothing was rendered to know
+    run_benchmark(base, log=lambda s: None)  # renders the profile's dataset and fits into runs/
+    assert finished_fits(base) == {"laptop": True}
+    assert finished_fits(replace(base, seed=1)) == {"laptop": False}
+
+    entries = select_entries(plan_suite(replace(base, method="strobenet")), ("table1",), (1,))
+    left = fits_to_make(entries)
+    assert [(e.config.method, left[e.key]) for e in entries] == [("mean-shape", 0), ("strobenet", 1), ("occnet-c", 1)]
+    fits = suite_module.FIT_MINUTES["smoke"]
+    assert estimate_minutes(entries, "smoke", 1) - estimate_minutes(entries, "smoke", 1, fits_to_make=left) == \
+        pytest.approx(fits["mean-shape"])
+    shown = CliRunner().invoke(main, ["suite", "--profile", "smoke", "--category", "laptop", "--views", "1",
+                                      "--tables", "table1", "--dry-run", "--reports", str(tmp_path / "other"),
+                                      "--runs", str(tmp_path / "runs"), "--data-cache", str(tmp_path / "cache")])
+    assert shown.exit_code == 0, shown.output
+    assert [line.rsplit("(", 1)[1] for line in shown.output.splitlines()[:3]] == [
+        "fits: finished, reused)", "fits: to make)", "fits: to make)"]
 
 
 def test_every_run_field_is_either_part_of_a_suite_entrys_identity_or_operational():

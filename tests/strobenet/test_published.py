@@ -86,13 +86,13 @@ def test_each_published_model_stands_for_the_benchmark_fit_it_came_from(name):
     StrobeNet profile's and its data the benchmark `cpu` recipe's. An edited profile, or a datagen
     version that changes the recipe, fails here until the model is trained and published again."""
     from benchmark.adapters import STROBENET_AFTER_FIT
+    from benchmark.harness import profile_recipe
     from benchmark.profiles import load_profile as load_benchmark_profile
     from datagen.categories import load_profile
     from strobenet.api import check_trained_as
 
     entry = published_models()[name]
-    data = load_benchmark_profile("cpu").data
-    recipe = RenderConfig.from_dict({"seed": 0, **data, "categories": [entry["category"]]}).hash
+    recipe = profile_recipe(load_benchmark_profile("cpu"), [entry["category"]]).hash
     model = load_model(published_model(name))
     check_trained_as(model, name, profile="cpu", settings=load_profile("strobenet", "cpu"), category=entry["category"],
                      data_config_hash=recipe, views=2, seed=0, ablation=None, ignore=STROBENET_AFTER_FIT)
