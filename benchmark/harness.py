@@ -423,8 +423,9 @@ def _reload_fit(method: Method, train_data: TrainData, method_config, fit_info: 
 def fit_description(method: Method, method_config, config: RunConfig, category: str, views: int | None,
                     dataset: str, manifest_sha: str | None) -> tuple[dict, dict | None]:
     """(what names the fit of ``category`` that ``config`` makes, hashed into its folder's key; how
-    fits made before 2026-12-23 named it, by the training data's manifest checksum, or None when
-    that is not known). ``dataset``: the training data's :func:`benchmark.leaderboard.dataset_id`."""
+    fits made before commit 4bff05f (2026-12-22) named it, by the training data's manifest
+    checksum, or None when that is not known). ``dataset``: the training data's
+    :func:`benchmark.leaderboard.dataset_id`."""
     identity = method.fit_identity(method_config)
     info = {"method": method.name, "config": identity, "config_hash": config_hash(identity), "dataset": dataset,
             "category": category, "setting": config.setting if method.setting_specific_fit else None,
@@ -548,8 +549,8 @@ def run_benchmark(config: RunConfig, log: Callable[[str], None] = print) -> RunO
 
     # A fit is of the training data's recipe (benchmark.leaderboard.dataset_id), not of one render's
     # bytes: a procedural dataset rendered again (another machine, a deleted cache) has the same
-    # arrays and other shard checksums, and its fits stay valid. Until 2026-12-23 the key held the
-    # manifest's checksum (legacy_info below), so fits made then are still found.
+    # arrays and other shard checksums, and its fits stay valid. Before commit 4bff05f the key held
+    # the manifest's checksum (legacy_info below), so fits made then are still found.
     training_dataset = dataset_id(dataset_record(dataset, manifest_sha))
     if config.model is not None and training_dataset != str(dataset.config_hash or "")[:12]:
         raise ValueError(f"--model: the training data {dataset.root} is not named by a recipe (origin "
