@@ -93,6 +93,10 @@ def check_trained_as(model: StrobeNet, where: str | Path, *, profile: str, setti
     if not run.get("profile") or not run.get("data"):
         raise ValueError(f"{where}: field 'run': the model has no training record (profile, data); it cannot "
                          "stand for a fit")
+    if run.get("init_from"):
+        start = run["init_from"].get("path") if isinstance(run["init_from"], dict) else run["init_from"]
+        raise ValueError(f"{where}: field 'run.init_from': the model was trained on from the weights of {start}; "
+                         "this fit trains from scratch")
     normal = lambda value: json.loads(json.dumps(value, default=str))  # noqa: E731  tuples and lists alike
     wanted = normal(Profile.from_dict(profile, settings).to_dict())
     defaults = {f.name: normal(f.default if f.default is not MISSING else f.default_factory())

@@ -100,3 +100,39 @@ def test_each_published_model_stands_for_the_benchmark_fit_it_came_from(name):
         check_trained_as(model, name, profile="cpu", settings=load_profile("strobenet", "cpu"),
                          category=entry["category"], data_config_hash=recipe, views=2, seed=1, ablation=None,
                          ignore=STROBENET_AFTER_FIT)
+
+
+def test_a_model_trained_otherwise_than_the_fit_is_refused_naming_the_field():
+    import copy
+
+    from benchmark.adapters import STROBENET_AFTER_FIT
+    from datagen.categories import load_profile
+    from strobenet.api import check_trained_as
+
+    model = load_model(published_model("laptop"))
+    record = copy.deepcopy(model.run_info)
+    settings = load_profile("strobenet", "cpu")
+    fit = dict(profile="cpu", settings=settings, category="laptop", data_config_hash=record["data"]["config_hash"],
+               views=2, seed=0, ablation=None, ignore=STROBENET_AFTER_FIT)
+    check_trained_as(model, "m.pt", **fit)
+    edits = [
+        (lambda r: r["profile"].update(stage1_steps=3999), r"'run\.profile\.stage1_steps': .* with 3999, the 'cpu' profile now has 4000"),
+        (lambda r: r["profile"]["model"].update(grid_resolution=32), r"'run\.profile\.model'"),
+        (lambda r: r.update(profile_overrides={"lr": 0.01}), r"'run\.profile_overrides'"),
+        (lambda r: r["data"].update(config_hash="0" * 16), r"'run\.data\.config_hash'"),
+        (lambda r: r.update(ablation="no-consistency"), r"'run\.ablation': .* with 'no-consistency', this fit is of None"),
+        (lambda r: r.update(init_from={"path": "/x/model.pt", "sha256": "0" * 64}), r"'run\.init_from'.* /x/model\.pt"),
+        (lambda r: r.pop("profile"), r"field 'run': the model has no training record"),
+    ]
+    for edit, message in edits:
+        model.run_info = copy.deepcopy(record)
+        edit(model.run_info)
+        with pytest.raises(ValueError, match=message):
+            check_trained_as(model, "m.pt", **fit)
+    model.run_info = copy.deepcopy(record)
+    model.run_info["profile"].pop("union_steps")  # a model from before a field existed: its default then
+    with pytest.raises(ValueError, match=r"'run\.profile\.union_steps': .* with 0, the 'cpu' profile now has 400"):
+        check_trained_as(model, "m.pt", **fit)
+    model.run_info["profile"]["union_steps"] = 400
+    model.run_info["profile"].pop("grad_clip")  # default None, the profile's too: the same training
+    check_trained_as(model, "m.pt", **fit)
