@@ -577,13 +577,15 @@ def view_scaling_table(entries: list[dict]) -> tuple[list[str], list[list[str]]]
     if not lines:
         return None
     counts = sorted({q for v in lines.values() for q in v})
-    header = ["Method", "Setting", "Trained on", "Categories"] + \
+    header = ["Method", "Setting", "Trained on", "Categories", "Seeds"] + \
         [f"{q} view{'s' if q > 1 else ''} CD / IoU" for q in counts]
     rows = []
     for (method, setting, train), by_views in sorted(lines.items(), key=lambda kv: (kv[0][1], str(kv[0]))):
         for line in _scaling_lines(by_views):
-            cells = [method, setting, "-" if train is None else str(train),
-                     ", ".join(next(iter(line.values()))["categories"])]
+            line = _on_common_seeds(line)
+            first = next(iter(line.values()))
+            cells = [method, setting, "-" if train is None else str(train), ", ".join(first["categories"]),
+                     _seeds(first)]
             for q in counts:
                 e = line.get(q)
                 mark = f" {STALE_MARK}" if e and e.get("stale") else ""
@@ -615,6 +617,28 @@ def _on_common_categories(by_views: dict[int, dict]) -> dict[int, dict]:
     common = [c for c in next(iter(by_views.values()))["categories"]
               if all(c in e["categories"] for e in by_views.values())]
     return {q: restrict(e, common) for q, e in by_views.items()} if common else {}
+
+
+def _on_common_seeds(by_views: dict[int, dict]) -> dict[int, dict]:
+    """The points of one view-scaling line (rows of :func:`combine_categories`) on the fit seeds
+    every point has in every category, so that a line never sets one seed's point beside a mean
+    over seeds (the Table 1 entry at the training view count often has more seeds than the
+    curve's other points); as they are where they all have the same seeds or share none."""
+    def seed_sets(row: dict) -> list[set]:
+        return [set(m.get("seeds") or [m.get("seed", 0)]) for m in (row.get("members") or {None: row}).values()]
+
+    sets = [seeds for row in by_views.values() for seeds in seed_sets(row)]
+    common = set.intersection(*sets) if sets else set()
+    if not common or all(seeds == common for seeds in sets):
+        return by_views
+
+    def on_common(row: dict) -> dict:
+        members = {id(m): m for m in (row.get("members") or {None: row}).values()}.values()
+        kept = [combine_seeds([m["by_seed"][seed] for seed in sorted(common)])[0] if "by_seed" in m else m
+                for m in members]
+        return _merged_row(kept)
+
+    return {q: on_common(row) for q, row in by_views.items()}
 
 
 #: What a joint or part cell says for a method that predicts none, and for a report older than 1.3.
@@ -746,7 +770,8 @@ def view_series(entries: list[dict]) -> list[dict]:
         if "members" in points[0] and len({e["eval_views"] for e in points}) == len(points):
             # the points over the categories they all have, named (a line never mixes category means)
             points = list(_on_common_categories({e["eval_views"]: e for e in points}).values()) or points
-            name += f" ({', '.join(points[0]['categories'])})"
+            points = list(_on_common_seeds({e["eval_views"]: e for e in points}).values())
+            name += f" ({', '.join(points[0]['categories'])}; seeds {_seeds(points[0])})"
         line = {"label": name + (f" {STALE_MARK} older config" if stale else ""), "stale": stale,
                 "kind": "level" if points[0]["train_views"] is None else "line"}
         for metric in ("cd", "iou"):

@@ -189,7 +189,7 @@ def test_markdown_tables_follow_the_paper(tmp_path):
     assert "| 1 | mean-shape | 5.00 ± 0.10 | 20.00 ± 2.00 | 5.00 | 20.00 | 0 | 5 (0) |" in text
     assert "### Table 2: shape in the input (first view's) articulation" in text
     assert "| 2 | strobenet (no-consistency) |" in text and "| 2 | strobenet (full) |" in text
-    assert "| strobenet | canonical | 2 | laptop | 0.77 / 64.90 | 0.70 / 66.00 |" in text
+    assert "| strobenet | canonical | 2 | laptop | 0 | 0.77 / 64.90 | 0.70 / 66.00 |" in text
     lines = text.splitlines()
     table1 = lines.index("### Table 1: articulation-canonicalised shape")
     order = [line.split(" | ")[1] for line in lines[table1 + 4:table1 + 9]]
@@ -437,11 +437,19 @@ def test_the_view_scaling_table_has_a_line_per_category_and_one_over_the_shared_
             update_leaderboard(path, make_report("strobenet", views, 40.0 + views, cd, categories=(category,),
                                                  dataset=dataset, train_views=2), tmp_path / f"s-{category}-{views}.json")
     text = markdown(read_leaderboard(path))
-    # seeds 0 and 1 at 2 views (laptop 0.9 / 61, oven 1.3 / 51); eyeglasses has no 1- or 3-view point
-    assert "| strobenet | canonical | 2 | laptop | 1.50 / 41.00 | 0.90 / 61.00 | 0.60 / 43.00 |" in text
-    assert "| strobenet | canonical | 2 | oven | 2.50 / 41.00 | 1.30 / 51.00 | 1.00 / 43.00 |" in text
-    assert "| strobenet | canonical | 2 | laptop, oven | 2.00 / 41.00 | 1.10 / 56.00 | 0.80 / 43.00 |" in text
+    # seeds 0 and 1 at 2 views, the 1- and 3-view points seed 0 only: every point of a line is seed 0's
+    # (laptop 0.8 / 60, oven 1.2 / 50 at 2 views), not the mean over seeds beside one seed's points
+    assert "| strobenet | canonical | 2 | laptop | 0 | 1.50 / 41.00 | 0.80 / 60.00 | 0.60 / 43.00 |" in text
+    assert "| strobenet | canonical | 2 | oven | 0 | 2.50 / 41.00 | 1.20 / 50.00 | 1.00 / 43.00 |" in text
+    assert "| strobenet | canonical | 2 | laptop, oven | 0 | 2.00 / 41.00 | 1.00 / 55.00 | 0.80 / 43.00 |" in text
     assert "| strobenet | canonical | 2 | eyeglasses |" not in text  # one point is no line
+    # with laptop's seed 1 at 1 and 3 views too, its line is over both seeds (2 views: 0.9 / 61)
+    for views, cd in ((1, 1.7), (3, 0.8)):
+        update_leaderboard(path, make_report("strobenet", views, 42.0 + views, cd, categories=("laptop",),
+                                             dataset="aa", train_views=2, seed=1), tmp_path / f"s1-laptop-{views}.json")
+    text = markdown(read_leaderboard(path))
+    assert "| strobenet | canonical | 2 | laptop | 0, 1 | 1.60 / 42.00 | 0.90 / 61.00 | 0.70 / 44.00 |" in text
+    assert "| strobenet | canonical | 2 | laptop, oven | 0 | 2.00 / 41.00 | 1.00 / 55.00 | 0.80 / 43.00 |" in text
 
 
 def test_the_html_page_draws_each_categorys_own_view_curves(tmp_path):
@@ -468,4 +476,4 @@ def test_the_html_page_draws_each_categorys_own_view_curves(tmp_path):
     entries = [e for e in combine_categories(combine_seeds(mark_stale(group, None))) if e["setting"] == "canonical"]
     laptop = [restrict(e, ["laptop"]) for e in entries if "laptop" in e["categories"]]
     line = next(s for s in view_series(laptop) if s["label"].startswith("strobenet, trained on 2"))
-    assert line["label"].endswith("(laptop)") and line["cd"] == ([1, 2, 3], [1.5, 0.9, 0.6])
+    assert line["label"].endswith("(laptop; seeds 0)") and line["cd"] == ([1, 2, 3], [1.5, 0.8, 0.6])
