@@ -166,8 +166,10 @@ def _counts_option(ctx, param, value):
 
 def _model_option(ctx, param, value):
     """``--model``: a model file, else the name of a published model (checked against its sha256)."""
-    if value is None or Path(value).is_file():
-        return None if value is None else Path(value)
+    if value is None:
+        return None
+    if Path(value).is_file():
+        return Path(value)
     from strobenet.published import published_model
 
     try:
