@@ -506,12 +506,12 @@ def paper_table(entries: list[dict], setting: str) -> tuple[list[str], list[list
         failed = sum(s["failures"] for s in e["per_category"].values())
         seed_std = e.get("seed_std") or {}
         cells += [_fmt(e["means"]["cd"], seed_std.get("cd")), _fmt(e["means"]["iou"], seed_std.get("iou")),
-                  _seeds(e), f"{n} ({failed})"]
+                  seeds_label(e), f"{n} ({failed})"]
         rows.append(cells)
     return header, rows
 
 
-def _seeds(entry: dict) -> str:
+def seeds_label(entry: dict) -> str:
     """The fit seeds behind an entry's numbers, e.g. "0, 1, 2"; per category where a row's
     categories have different seeds, e.g. "laptop 0, 1, 2; oven 0"."""
     def listed(e: dict) -> str:
@@ -543,13 +543,25 @@ def _category_cells(entry: dict, category: str) -> list[str]:
 
 
 def ablation_table(entries: list[dict]) -> tuple[list[str], list[list[str]]] | None:
-    """Table 3: every ablated run beside the full method at the same views (canonical setting)."""
+    """Table 3: every ablated run beside the full method at the same views (canonical setting).
+
+    The rows of one (method, views) are set on the categories and fit seeds they all have
+    (:func:`on_common_seeds`), so that an ablation's one seed on laptop never stands beside the
+    full model's mean over three seeds and three categories; rows that share no category with
+    the others are shown as they are."""
     ablated = [e for e in entries if e["ablation"] is not None and e["setting"] == "canonical"]
     if not ablated:
         return None
     wanted = {(e["method"], e["train_views"], e["eval_views"]) for e in ablated}
-    chosen = [e for e in entries if e["setting"] == "canonical"
-              and (e["method"], e["train_views"], e["eval_views"]) in wanted]
+    blocks: dict[tuple, dict] = {}
+    for e in entries:
+        key = (e["method"], e["train_views"], e["eval_views"])
+        if e["setting"] == "canonical" and key in wanted:
+            blocks.setdefault(key, {})[e["ablation"] or ""] = e
+    chosen = []
+    for key in sorted(blocks, key=str):
+        rows = _on_common_categories(blocks[key]) or blocks[key]
+        chosen += on_common_seeds(rows).values()
     categories = ordered_categories(chosen)
     header = ["Views", "Variant"] + [f"{c} {m}" for c in categories for m in ("CD", "IoU")] + \
         ["mean CD", "mean IoU", "seeds"]
@@ -561,7 +573,7 @@ def ablation_table(entries: list[dict]) -> tuple[list[str], list[list[str]]] | N
             cells += _category_cells(e, c)
         seed_std = e.get("seed_std") or {}
         cells += [_fmt(e["means"]["cd"], seed_std.get("cd")), _fmt(e["means"]["iou"], seed_std.get("iou")),
-                  _seeds(e)]
+                  seeds_label(e)]
         rows.append(cells)
     return header, rows
 
@@ -582,10 +594,10 @@ def view_scaling_table(entries: list[dict]) -> tuple[list[str], list[list[str]]]
     rows = []
     for (method, setting, train), by_views in sorted(lines.items(), key=lambda kv: (kv[0][1], str(kv[0]))):
         for line in _scaling_lines(by_views):
-            line = _on_common_seeds(line)
+            line = on_common_seeds(line)
             first = next(iter(line.values()))
             cells = [method, setting, "-" if train is None else str(train), ", ".join(first["categories"]),
-                     _seeds(first)]
+                     seeds_label(first)]
             for q in counts:
                 e = line.get(q)
                 mark = f" {STALE_MARK}" if e and e.get("stale") else ""
@@ -619,26 +631,36 @@ def _on_common_categories(by_views: dict[int, dict]) -> dict[int, dict]:
     return {q: restrict(e, common) for q, e in by_views.items()} if common else {}
 
 
-def _on_common_seeds(by_views: dict[int, dict]) -> dict[int, dict]:
-    """The points of one view-scaling line (rows of :func:`combine_categories`) on the fit seeds
-    every point has in every category, so that a line never sets one seed's point beside a mean
-    over seeds (the Table 1 entry at the training view count often has more seeds than the
-    curve's other points); as they are where they all have the same seeds or share none."""
-    def seed_sets(row: dict) -> list[set]:
-        return [set(m.get("seeds") or [m.get("seed", 0)]) for m in (row.get("members") or {None: row}).values()]
+def on_common_seeds(rows: dict) -> dict:
+    """Rows of :func:`combine_categories` (the points of one view-scaling line, the variants of
+    Table 3, the two sides of a ratio; any keys) with each category on the fit seeds every row has
+    of it, so that one seed's value never stands beside a mean over seeds (the Table 1 entry at the
+    training view count often has more seeds than the curve's other points and the ablations);
+    as they are where every row has the same seeds of each category, or a category shares none."""
+    def seeds_of(member: dict) -> set:
+        return set(member.get("seeds") or [member.get("seed", 0)])
 
-    sets = [seeds for row in by_views.values() for seeds in seed_sets(row)]
-    common = set.intersection(*sets) if sets else set()
-    if not common or all(seeds == common for seeds in sets):
-        return by_views
+    def members(row: dict) -> dict:
+        return row.get("members") or {c: row for c in row["categories"]}
+
+    common: dict[str, set] = {}
+    for row in rows.values():
+        for category, member in members(row).items():
+            common[category] = common.get(category, seeds_of(member)) & seeds_of(member)
+    if not all(common.values()) or all(seeds_of(m) == common[c] for row in rows.values()
+                                       for c, m in members(row).items()):
+        return rows
 
     def on_common(row: dict) -> dict:
-        members = {id(m): m for m in (row.get("members") or {None: row}).values()}.values()
-        kept = [combine_seeds([m["by_seed"][seed] for seed in sorted(common)])[0] if "by_seed" in m else m
-                for m in members]
+        kept = []
+        for member in {id(m): m for m in members(row).values()}.values():
+            wanted = set.intersection(*(common[c] for c in member["categories"]))
+            if wanted and wanted != seeds_of(member) and "by_seed" in member:
+                member = combine_seeds([member["by_seed"][seed] for seed in sorted(wanted)])[0]
+            kept.append(member)
         return _merged_row(kept)
 
-    return {q: on_common(row) for q, row in by_views.items()}
+    return {key: on_common(row) for key, row in rows.items()}
 
 
 #: What a joint or part cell says for a method that predicts none, and for a report older than 1.3.
@@ -770,8 +792,8 @@ def view_series(entries: list[dict]) -> list[dict]:
         if "members" in points[0] and len({e["eval_views"] for e in points}) == len(points):
             # the points over the categories they all have, named (a line never mixes category means)
             points = list(_on_common_categories({e["eval_views"]: e for e in points}).values()) or points
-            points = list(_on_common_seeds({e["eval_views"]: e for e in points}).values())
-            name += f" ({', '.join(points[0]['categories'])}; seeds {_seeds(points[0])})"
+            points = list(on_common_seeds({e["eval_views"]: e for e in points}).values())
+            name += f" ({', '.join(points[0]['categories'])}; seeds {seeds_label(points[0])})"
         line = {"label": name + (f" {STALE_MARK} older config" if stale else ""), "stale": stale,
                 "kind": "level" if points[0]["train_views"] is None else "line"}
         for metric in ("cd", "iou"):

@@ -21,7 +21,9 @@ from benchmark.leaderboard import (
     group_title,
     groups,
     mark_stale,
+    on_common_seeds,
     restrict,
+    seeds_label,
 )
 
 # (setting, method, ablation, views) -> category -> (CD, IoU %); the paper's CD unit is unknown.
@@ -176,6 +178,12 @@ def compare_paper(board: dict, current: dict | None = None) -> str:
         for title, setting, (m1, a1, v1), (m2, a2, v2), views in comparisons():
             first, second = _entry(entries, setting, m1, a1, v1), _entry(entries, setting, m2, a2, v2)
             first, second, shared = on_shared_categories(first, second)
+            restricted = None
+            if first is not None and second is not None:
+                before = seeds_label(first), seeds_label(second)
+                first, second = on_common_seeds({"first": first, "second": second}).values()
+                if (seeds_label(first), seeds_label(second)) != before:
+                    restricted = seeds_label(first)
             on = covered if shared is None else [c for c in shared if c in PAPER_CATEGORIES]
             paper = _ratio(paper_value(setting, m1, a1, v1, on), paper_value(setting, m2, a2, v2, on))
             ours = _ratio(_means(first), _means(second))
@@ -188,6 +196,8 @@ def compare_paper(board: dict, current: dict | None = None) -> str:
                     stale = True
             if shared:
                 title += f" (on {', '.join(shared)})"
+            if restricted:
+                title += f" (seeds {restricted})"
             out.append(f"| {title} | {setting} | {views} | {_cell(paper and paper[0])} | {_cell(ours and ours[0])} | "
                        f"{_cell(paper and paper[1])} | {_cell(ours and ours[1])} | {agree} | "
                        f"{seed_check(first, second, ours)} |")

@@ -449,7 +449,31 @@ def test_the_view_scaling_table_has_a_line_per_category_and_one_over_the_shared_
                                              dataset="aa", train_views=2, seed=1), tmp_path / f"s1-laptop-{views}.json")
     text = markdown(read_leaderboard(path))
     assert "| strobenet | canonical | 2 | laptop | 0, 1 | 1.60 / 42.00 | 0.90 / 61.00 | 0.70 / 44.00 |" in text
-    assert "| strobenet | canonical | 2 | laptop, oven | 0 | 2.00 / 41.00 | 1.00 / 55.00 | 0.80 / 43.00 |" in text
+    # over both categories each on its own common seeds: laptop 0 and 1, oven 0 (1 view: (1.6 + 2.5) / 2)
+    assert "| strobenet | canonical | 2 | laptop, oven | laptop 0, 1; oven 0 | 2.05 / 41.50 | 1.05 / 55.50 | " \
+        "0.85 / 43.50 |" in text
+
+
+def test_table_3_and_its_ratios_set_an_ablation_beside_the_full_model_on_its_categories_and_seeds(tmp_path):
+    from benchmark.paper import compare_paper
+
+    path = _per_category_board(tmp_path)  # full: laptop and oven seeds 0, 1; eyeglasses too
+    update_leaderboard(path, make_report("strobenet", 2, 57.0, 0.84, categories=("laptop",), dataset="aa",
+                                         ablation="no-consistency"), tmp_path / "ablated.json")
+    board = read_leaderboard(path)
+    text = markdown(board)
+    start = text.index("### Table 3")
+    table3 = text[start:text.index("\n\n", text.index("|", start))]
+    # laptop seed 0 of the full model (0.8 / 60), not its mean over two seeds and three categories
+    assert "| Views | Variant | laptop CD | laptop IoU | mean CD | mean IoU | seeds |" in table3
+    assert "| 2 | strobenet (full) | 0.80 ± 0.10 | 60.00 ± 2.00 | 0.80 | 60.00 | 0 |" in table3
+    assert "| 2 | strobenet (no-consistency) | 0.84 ± 0.10 | 57.00 ± 2.00 | 0.84 | 57.00 | 0 |" in table3
+    assert "oven" not in table3
+    ratios = compare_paper(board)
+    assert "| StrobeNet no-consistency / full (on laptop) (seeds 0) | canonical | 2 | 1.078 | 1.050 | 0.924 | " \
+        "0.950 | yes | 1 seed |" in ratios
+    # the full model's own ratios keep every seed
+    assert "| StrobeNet / OccNet-C (on laptop) | canonical | 2 | 0.713 | 0.900 |" in ratios
 
 
 def test_the_html_page_draws_each_categorys_own_view_curves(tmp_path):
