@@ -66,6 +66,8 @@ FIT_RECORD = "fit.json"
 #: Wall seconds a fit has spent so far, over every attempt (see FitClock).
 FIT_CLOCK = "fit_clock.json"
 FIT_LOCK = "fit.lock"
+#: The checkout this code runs from: a file inside it is recorded by its path there.
+REPOSITORY = Path(__file__).resolve().parents[1]
 #: Seeds the evaluation (which test samples when a profile caps them, which views, which metric
 #: points): one value for every run, so the fits of several seeds are scored on the same inputs.
 EVAL_SEED = 0
@@ -382,7 +384,8 @@ def fit_from_model(method: Method, train_data: TrainData, method_config, fit_inf
     fit_dir.mkdir(parents=True, exist_ok=True)
     try:
         with fit_lock(fit_dir):
-            provenance = method.import_fit(source, train_data, method_config, fit_dir)
+            provenance = {**method.import_fit(source, train_data, method_config, fit_dir),
+                          "file": recorded_path(source)}
             atomic_write_json(record_path, {"fit": fit_info, "complete": True, "train_wall_s": 0.0,
                                             "imported": provenance, "date": now_iso(),
                                             "code_version": code_version(), "train_processes": None})
@@ -392,6 +395,13 @@ def fit_from_model(method: Method, train_data: TrainData, method_config, fit_inf
         raise
     log(f"{method.name} {train_data.category}: the fit is {source} (sha256 {wanted[:12]}), stored in {fit_dir}")
     return 0.0
+
+
+def recorded_path(path: Path) -> str:
+    """``path`` as a record names it: relative to the checkout when inside it, so that a published
+    model (``models/laptop/model.pt``) reads the same from every clone and worktree; else absolute."""
+    resolved = Path(path).resolve()
+    return str(resolved.relative_to(REPOSITORY)) if resolved.is_relative_to(REPOSITORY) else str(resolved)
 
 
 def _reload_fit(method: Method, train_data: TrainData, method_config, fit_info: dict, fit_dir: Path,

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from benchmark.harness import FIT_RECORD, RunConfig, run_benchmark
+from benchmark.harness import FIT_RECORD, REPOSITORY, RunConfig, recorded_path, run_benchmark
 from benchmark.leaderboard import read_leaderboard
 from benchmark.mean_shape import LEVELS
 from benchmark.report import ReportError, read_report
@@ -358,7 +358,7 @@ def test_a_trained_model_stands_for_its_fit_and_one_trained_otherwise_is_refused
     assert any(f"the fit is {trained}" in line for line in lines)
     fit = imported["method"]["fits"]["laptop"]
     assert fit["key"] == fitted["method"]["fits"]["laptop"]["key"]
-    assert fit["imported"] == {"file": str(trained), "sha256": sha256_of(trained)}
+    assert fit["imported"] == {"file": str(trained.resolve()), "sha256": sha256_of(trained)}
     assert read_report(path)["method"]["fits"]["laptop"]["imported"]["sha256"] == sha256_of(trained)  # schema-valid
     assert imported["train_reused"] is True and imported["wall_time_s"]["train"] == 0.0
     assert [(s["iou"], s["cd"]) for s in imported["samples"]] == [(s["iou"], s["cd"]) for s in fitted["samples"]]
@@ -681,3 +681,8 @@ def test_eval_data_shards_are_checked_like_the_training_data(tmp_path, rendered_
     with pytest.raises(DatasetError, match="sha256 differs from the manifest"):
         run_benchmark(config(tmp_path, rendered_data, categories=("laptop",), eval_data=tmp_path / "other"),
                       log=lambda s: None)
+
+
+def test_an_imported_models_file_is_recorded_by_its_path_in_the_checkout(tmp_path):
+    assert recorded_path(REPOSITORY / "models" / "laptop" / "model.pt") == "models/laptop/model.pt"
+    assert recorded_path(tmp_path / "model.pt") == str((tmp_path / "model.pt").resolve())
