@@ -40,7 +40,7 @@ TORCH_PIN="$(grep -o '^torch==[^ ]*' "$candidate")"
 
 # STROBENET_LOCK tells tests/test_install.py which lock the environment was installed from.
 if STROBENET_LOCK="$candidate" "$work/venv/bin/ruff" check . \
-   && STROBENET_LOCK="$candidate" "$work/venv/bin/python" -m pytest -q -p no:cacheprovider; then
+   && STROBENET_LOCK="$candidate" "$work/venv/bin/python" -m pytest -q -n auto --dist worksteal -p no:cacheprovider; then
   if [ "${KEEP_LOCK:-0}" = 1 ]; then
     echo "check_latest: PASSED with the newest releases (KEEP_LOCK=1: requirements.lock unchanged)"
   else
