@@ -85,3 +85,11 @@ def write_training_curves(fit_dir: Path, path: Path, title: str) -> Path | None:
 def curves_name(method: str, category: str, fit_key: str) -> str:
     """The file name of a fit's curves in a leaderboard's ``gallery/``."""
     return f"training-{method}-{category}-{fit_key}.png"
+
+
+def curves_title(method: str, ablation: str | None, category: str, setting: str | None, views: int | None,
+                 seed: int, profile: str) -> str:
+    """The title of a fit's curves: what the fit is (``setting`` None: one fit for every setting)."""
+    variant = f"{method} ({ablation})" if ablation else method
+    return (f"{variant} {category}, {setting or 'any'} setting, {views or 'no'} views, seed {seed}, "
+            f"profile {profile}")

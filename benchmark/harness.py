@@ -585,12 +585,12 @@ def run_benchmark(config: RunConfig, log: Callable[[str], None] = print) -> RunO
         methods[category] = method
         fits[category] = fit_reference(folder)
         if config.gallery:  # the fit's training curves beside its reconstructions (leaderboard page)
-            from benchmark.curves import curves_name, write_training_curves
+            from benchmark.curves import curves_name, curves_title, write_training_curves
 
             curves = Path(config.reports_dir) / "gallery" / curves_name(cls.name, category, folder.name)
-            write_training_curves(folder, curves,
-                                  f"{cls.name} {category}, {config.setting if cls.setting_specific_fit else 'any'} "
-                                  f"setting, {views or 'no'} views, seed {config.seed}, profile {profile.name}")
+            write_training_curves(folder, curves, curves_title(
+                cls.name, config.ablation, category, config.setting if cls.setting_specific_fit else None, views,
+                config.seed, profile.name))
 
     common = {
         "schema_version": SCHEMA_VERSION,

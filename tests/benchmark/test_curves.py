@@ -5,7 +5,7 @@ import csv
 import numpy as np
 from PIL import Image
 
-from benchmark.curves import curves_name, read_stages, write_training_curves
+from benchmark.curves import curves_name, curves_title, read_stages, write_training_curves
 from benchmark.leaderboard import read_leaderboard, update_leaderboard, write_html
 from tests.benchmark.test_leaderboard import make_report
 
@@ -52,3 +52,10 @@ def test_the_page_shows_the_curves_of_the_fits_on_the_board_once_each(tmp_path):
     assert all(e["fits"] == {"laptop": "abc123"} for e in board["entries"])
     text = write_html(board, tmp_path).read_text().split("Training curves")[1]
     assert text.count("training-occnet-c-laptop-abc123.png") == 1 and "gone" not in text
+
+
+def test_the_title_names_the_ablation_of_an_ablated_fit():
+    assert curves_title("strobenet", "no-local-features", "laptop", None, 2, 0, "cpu") == \
+        "strobenet (no-local-features) laptop, any setting, 2 views, seed 0, profile cpu"
+    assert curves_title("occnet-f", None, "oven", "input", 2, 1, "cpu") == \
+        "occnet-f oven, input setting, 2 views, seed 1, profile cpu"
