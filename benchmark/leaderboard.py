@@ -545,30 +545,35 @@ def _category_cells(entry: dict, category: str) -> list[str]:
 def ablation_table(entries: list[dict]) -> tuple[list[str], list[list[str]]] | None:
     """Table 3: every ablated run beside the full method at the same views (canonical setting).
 
-    The rows of one (method, views) are set on the categories and fit seeds they all have
+    Each ablation is set beside the full model on the categories and fit seeds both have
     (:func:`on_common_seeds`), so that an ablation's one seed on laptop never stands beside the
-    full model's mean over three seeds and three categories; rows that share no category with
-    the others are shown as they are."""
+    full model's mean over three seeds and three categories: the full model gets a row for each
+    such set of categories and seeds, followed by the ablations compared with it (one row once
+    every ablation covers the same categories)."""
     ablated = [e for e in entries if e["ablation"] is not None and e["setting"] == "canonical"]
     if not ablated:
         return None
-    wanted = {(e["method"], e["train_views"], e["eval_views"]) for e in ablated}
-    blocks: dict[tuple, dict] = {}
-    for e in entries:
-        key = (e["method"], e["train_views"], e["eval_views"])
-        if e["setting"] == "canonical" and key in wanted:
-            blocks.setdefault(key, {})[e["ablation"] or ""] = e
-    chosen = []
-    for key in sorted(blocks, key=str):
-        rows = _on_common_categories(blocks[key]) or blocks[key]
-        chosen += on_common_seeds(rows).values()
+    full = {(e["method"], e["train_views"], e["eval_views"]): e for e in entries
+            if e["setting"] == "canonical" and e["ablation"] is None}
+    sections: dict[tuple, list[dict]] = {}  # (method, views, the full row's categories and seeds) -> rows
+    for e in sorted(ablated, key=lambda e: (e["eval_views"], e["method"], e["ablation"])):
+        reference = full.get((e["method"], e["train_views"], e["eval_views"]))
+        if reference is None:
+            sections.setdefault((e["eval_views"], e["method"], 0, "", ""), []).append(e)
+            continue
+        pair = {"full": reference, "ablated": e}
+        pair = on_common_seeds(_on_common_categories(pair) or pair)
+        shared = pair["full"]["categories"]  # the most categories first
+        key = (e["eval_views"], e["method"], -len(shared), ", ".join(shared), seeds_label(pair["full"]))
+        sections.setdefault(key, [pair["full"]]).append(pair["ablated"])
+    chosen = [e for key in sorted(sections) for e in sections[key]]
     categories = ordered_categories(chosen)
     header = ["Views", "Variant"] + [f"{c} {m}" for c in categories for m in ("CD", "IoU")] + \
         ["mean CD", "mean IoU", "seeds"]
     rows = []
-    for e in sorted(chosen, key=lambda e: (e["eval_views"], e["method"], e["ablation"] or "")):
-        full = f"{e['method']} (full)" + (f" {STALE_MARK}" if e.get("stale") else "")
-        cells = [str(e["eval_views"]), _label(e) if e["ablation"] else full]
+    for e in chosen:
+        full_label = f"{e['method']} (full)" + (f" {STALE_MARK}" if e.get("stale") else "")
+        cells = [str(e["eval_views"]), _label(e) if e["ablation"] else full_label]
         for c in categories:
             cells += _category_cells(e, c)
         seed_std = e.get("seed_std") or {}

@@ -469,6 +469,20 @@ def test_table_3_and_its_ratios_set_an_ablation_beside_the_full_model_on_its_cat
     assert "| 2 | strobenet (full) | 0.80 ± 0.10 | 60.00 ± 2.00 | 0.80 | 60.00 | 0 |" in table3
     assert "| 2 | strobenet (no-consistency) | 0.84 ± 0.10 | 57.00 ± 2.00 | 0.84 | 57.00 | 0 |" in table3
     assert "oven" not in table3
+    # a second ablation on laptop and oven: the full model gets a row on those two, first
+    for category, dataset, cd, iou in (("laptop", "aa", 0.9, 55.0), ("oven", "bb", 1.5, 45.0)):
+        update_leaderboard(path, make_report("strobenet", 2, iou, cd, categories=(category,), dataset=dataset,
+                                             ablation="no-local-features"), tmp_path / f"nolf-{category}.json")
+    text = markdown(read_leaderboard(path))
+    start = text.index("### Table 3")
+    rows = [line for line in text[start:text.index("\n\n", text.index("|", start))].splitlines()
+            if line.startswith("| 2 ")]
+    assert rows == [
+        "| 2 | strobenet (full) | 0.80 ± 0.10 | 60.00 ± 2.00 | 1.20 ± 0.10 | 50.00 ± 2.00 | 1.00 | 55.00 | 0 |",
+        "| 2 | strobenet (no-local-features) | 0.90 ± 0.10 | 55.00 ± 2.00 | 1.50 ± 0.10 | 45.00 ± 2.00 | 1.20 | "
+        "50.00 | 0 |",
+        "| 2 | strobenet (full) | 0.80 ± 0.10 | 60.00 ± 2.00 | - | - | 0.80 | 60.00 | 0 |",
+        "| 2 | strobenet (no-consistency) | 0.84 ± 0.10 | 57.00 ± 2.00 | - | - | 0.84 | 57.00 | 0 |"]
     ratios = compare_paper(board)
     assert "| StrobeNet no-consistency / full (on laptop) (seeds 0) | canonical | 2 | 1.078 | 1.050 | 0.924 | " \
         "0.950 | yes | 1 seed |" in ratios
