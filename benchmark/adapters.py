@@ -206,7 +206,7 @@ class StrobeNetAdapter(PackageAdapter):
         shutil.copyfile(source, partial)
         os.replace(partial, target)
         self.load(train_data, config, out_dir)
-        return {"file": str(source), "sha256": sha256_of(target)}
+        return {"sha256": sha256_of(target)}
 
     def after_fit(self, train_data: TrainData, config: AdapterConfig, out_dir: Path, log) -> None:
         """Per-part mesh levels as the profile's ``calibrate_parts`` asks: kept when the fit made them,

@@ -384,8 +384,7 @@ def fit_from_model(method: Method, train_data: TrainData, method_config, fit_inf
     fit_dir.mkdir(parents=True, exist_ok=True)
     try:
         with fit_lock(fit_dir):
-            provenance = {**method.import_fit(source, train_data, method_config, fit_dir),
-                          "file": recorded_path(source)}
+            provenance = {"file": recorded_path(source), **method.import_fit(source, train_data, method_config, fit_dir)}
             atomic_write_json(record_path, {"fit": fit_info, "complete": True, "train_wall_s": 0.0,
                                             "imported": provenance, "date": now_iso(),
                                             "code_version": code_version(), "train_processes": None})

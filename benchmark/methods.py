@@ -189,7 +189,8 @@ class Method(ABC):
 
     def import_fit(self, source: Path, train_data: TrainData, config, out_dir: Path) -> dict:
         """Make ``out_dir`` hold the fit that the trained model file ``source`` stands for, as
-        :meth:`fit` would have left it, and load it; return its provenance ``{"file", "sha256"}``.
+        :meth:`fit` would have left it, and load it; return the stored copy's ``{"sha256"}`` (the
+        harness adds the file's name, :func:`benchmark.harness.recorded_path`).
         Raise ValueError naming the field when ``source`` was trained otherwise than this fit
         would be (another profile, seed, view count, ablation or data recipe), before writing
         anything. The default cannot (only methods with ``imports_models``)."""

@@ -454,6 +454,12 @@ def test_the_view_scaling_table_has_a_line_per_category_and_one_over_the_shared_
         "0.85 / 43.50 |" in text
 
 
+def _table(text: str, title: str) -> str:
+    """The Markdown table under ``title`` in ``text`` (title to the blank line after its rows)."""
+    start = text.index(title)
+    return text[start:text.index("\n\n", text.index("|", start))]
+
+
 def test_table_3_and_its_ratios_set_an_ablation_beside_the_full_model_on_its_categories_and_seeds(tmp_path):
     from benchmark.paper import compare_paper
 
@@ -462,8 +468,7 @@ def test_table_3_and_its_ratios_set_an_ablation_beside_the_full_model_on_its_cat
                                          ablation="no-consistency"), tmp_path / "ablated.json")
     board = read_leaderboard(path)
     text = markdown(board)
-    start = text.index("### Table 3")
-    table3 = text[start:text.index("\n\n", text.index("|", start))]
+    table3 = _table(text, "### Table 3")
     # laptop seed 0 of the full model (0.8 / 60), not its mean over two seeds and three categories
     assert "| Views | Variant | laptop CD | laptop IoU | mean CD | mean IoU | seeds |" in table3
     assert "| 2 | strobenet (full) | 0.80 ± 0.10 | 60.00 ± 2.00 | 0.80 | 60.00 | 0 |" in table3
@@ -474,9 +479,7 @@ def test_table_3_and_its_ratios_set_an_ablation_beside_the_full_model_on_its_cat
         update_leaderboard(path, make_report("strobenet", 2, iou, cd, categories=(category,), dataset=dataset,
                                              ablation="no-local-features"), tmp_path / f"nolf-{category}.json")
     text = markdown(read_leaderboard(path))
-    start = text.index("### Table 3")
-    rows = [line for line in text[start:text.index("\n\n", text.index("|", start))].splitlines()
-            if line.startswith("| 2 ")]
+    rows = [line for line in _table(text, "### Table 3").splitlines() if line.startswith("| 2 ")]
     assert rows == [
         "| 2 | strobenet (full) | 0.80 ± 0.10 | 60.00 ± 2.00 | 1.20 ± 0.10 | 50.00 ± 2.00 | 1.00 | 55.00 | 0 |",
         "| 2 | strobenet (no-local-features) | 0.90 ± 0.10 | 55.00 ± 2.00 | 1.50 ± 0.10 | 45.00 ± 2.00 | 1.20 | "
