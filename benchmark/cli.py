@@ -164,6 +164,18 @@ def _counts_option(ctx, param, value):
     return tuple(dict.fromkeys(counts))
 
 
+def _seeds_option(ctx, param, value):
+    """``suite --seed``: one fit seed or comma-separated ones (0,1,2), each >= 0, in the given order."""
+    try:
+        seeds = tuple(int(v) for v in str(value).split(",") if v.strip())
+    except ValueError:
+        seeds = ()
+    if not seeds or any(s < 0 for s in seeds):
+        raise click.BadParameter(f"expected a fit seed >= 0 or comma-separated ones such as 0,1,2, got {value!r}",
+                                 ctx=ctx, param=param)
+    return tuple(dict.fromkeys(seeds))
+
+
 def _model_option(ctx, param, value):
     """``--model``: a model file, else the name of a published model (checked against its sha256)."""
     if value is None:
@@ -483,9 +495,10 @@ def report_command(path):
               help="Dataset folder; without it the profile's dataset is rendered (and reused).")
 @click.option("--eval-data", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Score every fit on this dataset's test split (e.g. real assets, `datagen render --source`).")
-@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True,
-              help="The fit's seed (weights, batches, training draws); the data and the evaluation's "
-                   "samples stay the same for every seed, and the leaderboard shows mean ± std over seeds.")
+@click.option("--seed", "seeds", default="0", show_default=True, metavar="SEEDS", callback=_seeds_option,
+              help="The fits' seed, or comma-separated seeds run one after another (0,1,2: the whole plan "
+                   "for seed 0, then for 1, ...); the data and the evaluation's samples stay the same for "
+                   "every seed, and the leaderboard shows mean ± std over seeds.")
 @click.option("--reports", type=click.Path(file_okay=False, path_type=Path), default=Path("reports"), show_default=True)
 @click.option("--runs", type=click.Path(file_okay=False, path_type=Path), default=Path("runs/benchmark"),
               show_default=True)
@@ -504,7 +517,7 @@ def report_command(path):
 @click.option("--gallery/--no-gallery", default=True, show_default=True,
               help="Write each run's prediction-vs-truth PNGs for the HTML page's gallery.")
 @click.option("--dry-run", is_flag=True, help="Print the plan and an estimate of its time; run nothing.")
-def suite(profile, category, data, eval_data, seed, reports, runs, data_cache, workers, train_processes, tables,
+def suite(profile, category, data, eval_data, seeds, reports, runs, data_cache, workers, train_processes, tables,
           views_filter, methods, gallery, dry_run):
     """Run the paper's experiments (Tables 1-3 and the view-scaling curve) as a resumable plan.
 
@@ -518,6 +531,7 @@ def suite(profile, category, data, eval_data, seed, reports, runs, data_cache, w
       benchmark suite --profile cpu --category laptop --views 2 --tables table1,table2,scaling
       benchmark suite --profile cpu --category laptop --methods occnet-c,occnet-f
       benchmark suite --profile cpu --category laptop --train-processes 2   # 2 cores: fits ~2x faster
+      benchmark suite --profile cpu --category laptop --views 2 --seed 0,1,2   # three fit seeds
       benchmark suite --profile cpu --category laptop --eval-data data/real-laptops   # the same fits, on real assets
     """
     from benchmark.harness import RunConfig
@@ -532,32 +546,39 @@ def suite(profile, category, data, eval_data, seed, reports, runs, data_cache, w
     from datagen.cli_common import user_errors
 
     categories = None if category == "all" else tuple(c.strip() for c in category.split(",") if c.strip())
-    base = RunConfig(method="strobenet", categories=categories, profile=profile, data=data, eval_data=eval_data,
-                     data_cache=data_cache, runs_dir=runs, reports_dir=reports, seed=seed, workers=workers,
-                     gallery=gallery, train_processes=train_processes)
+    bases = [RunConfig(method="strobenet", categories=categories, profile=profile, data=data, eval_data=eval_data,
+                       data_cache=data_cache, runs_dir=runs, reports_dir=reports, seed=seed, workers=workers,
+                       gallery=gallery, train_processes=train_processes) for seed in seeds]
     table_names = None if tables is None else tuple(t.strip() for t in tables.split(",") if t.strip())
     method_names = None if methods is None else tuple(m.strip() for m in methods.split(",") if m.strip())
-    entries = user_errors(select_entries)(plan_suite(base), table_names, views_filter, method_names)
+    # each seed is its own plan (seed is part of every entry's key); with one, lines stay as they were
+    label = (lambda base: f"seed {base.seed}  ") if len(seeds) > 1 else (lambda base: "")
     if dry_run:
-        done = user_errors(load_state)(base)["done"]
-        todo = [e for e in entries if e.key not in done]
-        to_fit = user_errors(fits_to_make)(todo)
-        for entry in entries:
-            if entry.key in done:
-                click.echo(f"[done] {entry.describe()}")
-            else:
-                fit = ("fits: to make" if to_fit[entry.key] else "fits: finished, reused") if entry.fits else \
-                    "fits: an earlier entry's"
-                click.echo(f"[todo] {entry.describe()}  ({fit})")
+        done = user_errors(load_state)(bases[0])["done"]
+        todo, to_fit, total = [], {}, 0
+        for base in bases:
+            entries = user_errors(select_entries)(plan_suite(base), table_names, views_filter, method_names)
+            pending = [e for e in entries if e.key not in done]
+            to_fit.update(user_errors(fits_to_make)(pending))
+            for entry in entries:
+                if entry.key in done:
+                    click.echo(f"[done] {label(base)}{entry.describe()}")
+                else:
+                    fit = ("fits: to make" if to_fit[entry.key] else "fits: finished, reused") if entry.fits else \
+                        "fits: an earlier entry's"
+                    click.echo(f"[todo] {label(base)}{entry.describe()}  ({fit})")
+            todo += pending
+            total += len(entries)
         n = len(categories) if categories else 3
         minutes = estimate_minutes(todo, profile, n, train_processes, to_fit)
-        click.echo(f"{len(todo)} of {len(entries)} runs to do; about {minutes / 60:.1f} h "
+        click.echo(f"{len(todo)} of {total} runs to do; about {minutes / 60:.1f} h "
                    f"on this 2-core machine for {n} categor{'y' if n == 1 else 'ies'} (profile {profile})")
         return
-    results = user_errors(run_suite)(base, log=lambda line: click.echo(line, err=True), tables=table_names,
-                                     views=views_filter, methods=method_names)
-    for entry, status in results:
-        click.echo(f"{status:<8} {entry.describe()}")
+    for base in bases:
+        results = user_errors(run_suite)(base, log=lambda line: click.echo(line, err=True), tables=table_names,
+                                         views=views_filter, methods=method_names)
+        for entry, status in results:
+            click.echo(f"{status:<8} {label(base)}{entry.describe()}")
 
 
 if __name__ == "__main__":

@@ -128,6 +128,29 @@ def test_suite_passes_eval_data_to_every_run(tmp_path, monkeypatch):
     assert seen == [tmp_path] and "tested on" in result.output  # table 1 has one mean-shape run
 
 
+def test_suite_runs_the_plan_once_per_seed_in_order_and_refuses_a_bad_seed(tmp_path, monkeypatch):
+    from benchmark import suite as suite_module
+
+    seen = []
+    monkeypatch.setattr(suite_module, "run_benchmark", lambda config, log=print: seen.append(config.seed))
+    args = ("suite", "--profile", "smoke", "--category", "laptop", "--reports", tmp_path / "reports",
+            "--tables", "table1,table2", "--methods", "mean-shape")
+    result = invoke(*args, "--seed", "2,0,2")
+    assert result.exit_code == 0, result.output
+    assert seen == [2, 2, 0, 0]  # the whole plan (one floor per setting) for seed 2, then seed 0
+    done = [line for line in result.output.splitlines() if line.startswith("done")]
+    assert [line.split()[1:3] for line in done] == [["seed", "2"]] * 2 + [["seed", "0"]] * 2
+    dry = invoke(*args, "--seed", "0,1,2", "--dry-run")
+    assert dry.exit_code == 0, dry.output
+    assert "[done] seed 0  table1" in dry.output and "[todo] seed 1  table1" in dry.output
+    assert "2 of 6 runs to do" in dry.output  # seeds 0 and 2 are done, seed 1 is not
+    single = invoke(*args, "--seed", "1")
+    assert single.exit_code == 0 and seen[-2:] == [1, 1] and "done     table1" in single.output  # no seed label
+    for bad in ("a", "-1", ","):
+        refused = invoke(*args, "--seed", bad)
+        assert refused.exit_code == 2 and "expected a fit seed >= 0" in refused.output, refused.output
+
+
 def test_unknown_category_lists_the_dataset_categories(tmp_path, fake_data):
     result = invoke(*run_args(tmp_path, fake_data, "--category", "sofa"))
     assert result.exit_code == 2
