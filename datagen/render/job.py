@@ -576,6 +576,13 @@ def write_shard(shard: ShardPlan, config: RenderConfig, out: Path, volume, on_vi
 def prepare_shard(final: Path) -> None:
     """Make ``final``'s folder and remove what a killed run left of it (its partial files)."""
     final.parent.mkdir(parents=True, exist_ok=True)
+    remove_partials(final)
+
+
+def remove_partials(final: Path) -> None:
+    """Delete the partial files (instances, the shard's own temporary) a killed run left beside
+    ``final``. Also for a complete shard: a kill after its rename, before its instance files are
+    deleted (:func:`assemble_shard`), leaves them beside the finished file."""
     for stale in final.parent.glob(f"{final.name}.partial-*"):
         stale.unlink(missing_ok=True)
 
@@ -983,6 +990,8 @@ def run(config: RenderConfig, out: str | Path, workers: int = 1, shard: tuple[in
     mine = [s for k, s in enumerate(plan.shards) if shard is None or k % shard[1] == shard[0]]
     todo = [s for s in mine if not shard_complete(out / s.relpath, config.hash)]
     skipped = [s.relpath for s in mine if s not in todo]
+    for relpath in skipped:  # complete, but maybe with a killed run's instance files beside it
+        remove_partials(out / relpath)
     total_views = sum(len(s.instances) for s in todo) * config.poses * config.views
     timings: dict[str, float] = {}
     checksums: dict[str, str] = {}  # of the shards assembled by the process pool

@@ -62,6 +62,23 @@ def test_unwritable_output_is_a_clean_error(box_lid_manifests, tmp_path):
     assert "Error:" in result.output and "Traceback" not in result.output
 
 
+def test_rerun_removes_partial_files_a_kill_left_beside_a_complete_shard(box_lid_manifests, tmp_path):
+    # a kill after a shard's rename into place, before its instance files are deleted, leaves them
+    out = tmp_path / "d"
+    assert _render([*TINY, "--out", str(out)]).exit_code == 0
+    shard = out / "box_lid" / "train" / "shard-00000.h5"
+    before = shard.read_bytes()
+    stale = [shard.with_name(f"{shard.name}.partial-train_00002-99999"), shard.with_name(f"{shard.name}.partial-99999")]
+    for path in stale:
+        path.write_bytes(b"left by a killed run")
+    other = shard.with_name("notes.partial-1")  # not a partial file of a shard: kept
+    other.write_text("mine")
+    result = _render([*TINY, "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    assert not [path for path in stale if path.exists()]
+    assert shard.read_bytes() == before and other.read_text() == "mine"
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("workers", ["1", "2"])  # 2: killed with instance files of the test shard about
 def test_kill_9_then_rerun_gives_the_uninterrupted_dataset(box_lid_manifests, tmp_path, workers):
