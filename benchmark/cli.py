@@ -151,29 +151,26 @@ def _profile_option(ctx, param, value):
     return value
 
 
+def _int_list(ctx, param, value, minimum: int, expected: str) -> tuple[int, ...]:
+    """Comma-separated integers >= ``minimum``, first occurrences in order; else a usage error."""
+    try:
+        numbers = tuple(int(v) for v in str(value).split(",") if v.strip())
+    except ValueError:
+        numbers = ()
+    if not numbers or any(n < minimum for n in numbers):
+        raise click.BadParameter(f"expected {expected}, got {value!r}", ctx=ctx, param=param)
+    return tuple(dict.fromkeys(numbers))
+
+
 def _counts_option(ctx, param, value):
     if value is None:
         return None
-    try:
-        counts = tuple(int(v) for v in value.split(",") if v.strip())
-    except ValueError:
-        counts = ()
-    if not counts or any(c < 1 for c in counts):
-        raise click.BadParameter(f"expected comma-separated view counts >= 1 such as 1,2,4, got {value!r}",
-                                 ctx=ctx, param=param)
-    return tuple(dict.fromkeys(counts))
+    return _int_list(ctx, param, value, 1, "comma-separated view counts >= 1 such as 1,2,4")
 
 
 def _seeds_option(ctx, param, value):
     """``suite --seed``: one fit seed or comma-separated ones (0,1,2), each >= 0, in the given order."""
-    try:
-        seeds = tuple(int(v) for v in str(value).split(",") if v.strip())
-    except ValueError:
-        seeds = ()
-    if not seeds or any(s < 0 for s in seeds):
-        raise click.BadParameter(f"expected a fit seed >= 0 or comma-separated ones such as 0,1,2, got {value!r}",
-                                 ctx=ctx, param=param)
-    return tuple(dict.fromkeys(seeds))
+    return _int_list(ctx, param, value, 0, "a fit seed >= 0 or comma-separated ones such as 0,1,2")
 
 
 def _model_option(ctx, param, value):
