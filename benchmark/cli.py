@@ -536,6 +536,7 @@ def suite(profile, category, data, eval_data, seeds, reports, runs, data_cache, 
         estimate_minutes,
         fits_to_make,
         load_state,
+        measured_timings,
         plan_suite,
         run_suite,
         select_entries,
@@ -567,9 +568,15 @@ def suite(profile, category, data, eval_data, seeds, reports, runs, data_cache, 
             todo += pending
             total += len(entries)
         n = len(categories) if categories else 3
-        minutes = estimate_minutes(todo, profile, n, train_processes, to_fit)
+        timings = measured_timings(runs, reports, profile)
+        minutes = estimate_minutes(todo, profile, n, train_processes, to_fit, timings)
+        used = timings.used
+        basis = f"{used['measured']} of the {used['measured'] + used['default']} fits to make timed by the same " \
+            f"fits in {runs}, the others by the profile's defaults" if used["measured"] + used["default"] else \
+            "no fit to make"
         click.echo(f"{len(todo)} of {total} runs to do; about {minutes / 60:.1f} h "
-                   f"on this 2-core machine for {n} categor{'y' if n == 1 else 'ies'} (profile {profile})")
+                   f"on this machine for {n} categor{'y' if n == 1 else 'ies'} (profile {profile}; {basis}; "
+                   f"evaluations timed by the reports in {reports}, where it has them)")
         return
     for base in bases:
         results = user_errors(run_suite)(base, log=lambda line: click.echo(line, err=True), tables=table_names,

@@ -488,17 +488,36 @@ def restrict(row: dict, categories: list[str]) -> dict:
     return _merged_row(list(members.values()))
 
 
+#: The view counts of the paper's Tables 1 and 2.
+TABLE_VIEWS = (1, 2, 4)
+
+
+def table_rows(entries: list[dict], setting: str) -> list[dict]:
+    """Table 1 (``canonical``) or 2 (``input``)'s rows: every method fitted on the view count it is
+    scored on (the paper trains its baselines once per count), and, at the tables' view counts, a
+    fit scored on another count than it was trained on: StrobeNet takes any number of views, so its
+    one 2-view fit given 1 or 4 views is the reading of the paper's text (its baselines "cannot
+    generalize to an arbitrary number of views"), labelled "[trained on 2]"."""
+    return [e for e in entries if e["setting"] == setting and e["ablation"] is None
+            and (e["train_views"] in (None, e["eval_views"]) or e["eval_views"] in TABLE_VIEWS)]
+
+
+def _table_order(entry: dict) -> tuple:
+    """Views, then method; a method's fit on another view count right after its own."""
+    return entry["eval_views"], _method_rank(entry), entry["train_views"] not in (None, entry["eval_views"]), \
+        entry["train_views"] or 0
+
+
 def paper_table(entries: list[dict], setting: str) -> tuple[list[str], list[list[str]]] | None:
     """Header and rows of Table 1 (``canonical``) or 2 (``input``): views x method; CD and IoU per category."""
-    chosen = [e for e in entries if e["setting"] == setting and e["ablation"] is None
-              and e["train_views"] in (None, e["eval_views"])]
+    chosen = table_rows(entries, setting)
     if not chosen:
         return None
     categories = ordered_categories(chosen)
     header = ["Views", "Method"] + [f"{c} {m}" for c in categories for m in ("CD", "IoU")] + \
         ["mean CD", "mean IoU", "seeds", "n (failed)"]
     rows = []
-    for e in sorted(chosen, key=lambda e: (e["eval_views"], _method_rank(e))):
+    for e in sorted(chosen, key=_table_order):
         cells = [str(e["eval_views"]), _label(e)]
         for c in categories:
             cells += _category_cells(e, c)
@@ -681,8 +700,7 @@ def joints_table(entries: list[dict], setting: str) -> tuple[list[str], list[lis
     (degrees), pivot error (axis-line distance, revolute joints), joint-state error of the first view
     (degrees, or NOCS units for prismatic joints) of each joint and the CD of each part, " / "-separated
     in the category's order; "absent" where the method predicts none, "-" where the report predates them."""
-    chosen = [e for e in entries if e["setting"] == setting and e["ablation"] is None
-              and e["train_views"] in (None, e["eval_views"])]
+    chosen = table_rows(entries, setting)
     if not any("joints" in s or "parts" in s for e in chosen for s in e["per_category"].values()):
         return None
     categories = ordered_categories(chosen)
@@ -703,7 +721,7 @@ def joints_table(entries: list[dict], setting: str) -> tuple[list[str], list[lis
                    f"{c} part CD ({', '.join(parts)})"]
     header += ["mean axis °", "mean state °", "mean part CD"]
     rows = []
-    for e in sorted(chosen, key=lambda e: (e["eval_views"], _method_rank(e))):
+    for e in sorted(chosen, key=_table_order):
         cells = [str(e["eval_views"]), _label(e)]
         for c in categories:
             stats = e["per_category"].get(c) or {}

@@ -72,10 +72,12 @@ def paper_value(setting: str, method: str, ablation: str | None, views: int,
     return sum(cds) / len(cds), sum(ious) / len(ious)
 
 
-def _entry(entries: list[dict], setting: str, method: str, ablation: str | None, views: int) -> dict | None:
+def _entry(entries: list[dict], setting: str, method: str, ablation: str | None, views: int,
+           trained: int | None = None) -> dict | None:
+    """The row scored on ``views`` views, fitted on ``trained`` (None: on as many, or on none)."""
     for e in entries:
         if (e["setting"], e["method"], e["ablation"], e["eval_views"]) == (setting, method, ablation, views) \
-                and e["train_views"] in (None, views):
+                and e["train_views"] in ((None, views) if trained is None else (trained,)):
             return e
     return None
 
@@ -126,12 +128,19 @@ def seed_check(first: dict | None, second: dict | None, ours: tuple | None) -> s
 
 
 def comparisons() -> list[tuple[str, str, tuple, tuple, int]]:
-    """(title, setting, numerator (method, ablation, views), denominator, views) of every paper ratio."""
+    """(title, setting, numerator (method, ablation, views[, trained on]), denominator, views) of every
+    paper ratio. Tables 1-2 twice where the paper's text allows two readings: StrobeNet fitted on the
+    view count it is given, and its one 2-view fit given 1 or 4 views (the paper trains its baselines
+    per view count and says they, unlike StrobeNet, cannot take another; it does not say which
+    StrobeNet its rows are): both are set against the paper's StrobeNet row."""
     rows = []
-    for views in (1, 2, 4):
-        rows.append(("StrobeNet / OccNet-C", "canonical", ("strobenet", None, views), ("occnet-c", None, views), views))
-    for views in (1, 2, 4):
-        rows.append(("StrobeNet / OccNet-F", "input", ("strobenet", None, views), ("occnet-f", None, views), views))
+    for title, setting, baseline in (("StrobeNet / OccNet-C", "canonical", "occnet-c"),
+                                     ("StrobeNet / OccNet-F", "input", "occnet-f")):
+        for views in (1, 2, 4):
+            rows.append((title, setting, ("strobenet", None, views), (baseline, None, views), views))
+        for views in (1, 4):
+            rows.append((title.replace("StrobeNet", "StrobeNet [trained on 2]", 1), setting,
+                         ("strobenet", None, views, 2), (baseline, None, views), views))
     for setting, baseline in (("canonical", "occnet-c"), ("input", "occnet-f")):
         for method in ("strobenet", baseline):
             for views in (2, 4):
@@ -175,8 +184,8 @@ def compare_paper(board: dict, current: dict | None = None) -> str:
         out.append("| Comparison | Setting | Views | paper CD ratio | our CD ratio | paper IoU ratio | "
                    "our IoU ratio | agree | every seed |")
         out.append("|---|---|---|---|---|---|---|---|---|")
-        for title, setting, (m1, a1, v1), (m2, a2, v2), views in comparisons():
-            first, second = _entry(entries, setting, m1, a1, v1), _entry(entries, setting, m2, a2, v2)
+        for title, setting, (m1, a1, v1, *t1), (m2, a2, v2), views in comparisons():
+            first, second = _entry(entries, setting, m1, a1, v1, *t1), _entry(entries, setting, m2, a2, v2)
             first, second, shared = on_shared_categories(first, second)
             restricted = None
             if first is not None and second is not None:

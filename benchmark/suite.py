@@ -3,7 +3,9 @@
 - Table 1 (canonical articulation): StrobeNet vs OccNet-C at 1, 2 and 4 training views.
 - Table 2 (input articulation): StrobeNet vs OccNet-F at 1, 2 and 4 views.
 - Table 3 (ablations at 2 views): no consistency loss, no local features.
-- View scaling: StrobeNet trained on 2 views, evaluated on 1..6 (reuses the Table 1 fit).
+- View scaling: StrobeNet trained on 2 views, evaluated on 1..6 (reuses the Table 1 fit), and in
+  the input articulation on 1 and 4 (Table 2's other counts): the paper trains its baselines per
+  view count, while StrobeNet takes any, so Tables 1-2 also set its one 2-view fit beside them.
 - The ``mean-shape`` floor, once per setting.
 
 Each entry is a :class:`benchmark.harness.RunConfig`; with ``--eval-data DIR`` every run is
@@ -17,8 +19,9 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import statistics
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 from benchmark.harness import RunConfig, run_benchmark
@@ -26,15 +29,17 @@ from benchmark.methods import get_method
 
 PAPER_VIEWS = (1, 2, 4)
 SCALING_EVAL_VIEWS = (1, 2, 3, 4, 5, 6)
+INPUT_SCALING_EVAL_VIEWS = (1, 4)  # the input setting's 2-view score is Table 2's own entry
 ABLATIONS = ("no-consistency", "no-local-features")
 
-#: Minutes per fit on the 2-core development machine, by (profile, method family); eval per
-#: entry; used only by ``--dry-run``. cpu: measured fits (one process) of StrobeNet 48 min
-#: (4000 + 800 steps) plus its union stage (400 steps, 11 min on a loaded machine); OccNets of
-#: the 1000-step profile 27-28 min in 2 processes on a loaded machine (2026-12-21; one process
-#: not measured, taken as the same); evaluations 2-10 min.
+#: Minutes per fit on the 2-core development machine, by (profile, method family), where the runs
+#: folder has no fit of the same config to time it by (:func:`measured_timings`); eval per
+#: entry and view count; used only by ``--dry-run``. cpu (one process): StrobeNet's fits in 2
+#: processes took 15-47 min (2026-12-21..24; 1 view 19, 2 views 15-47, 4 views 42), so about
+#: 45 min in one (:data:`TWO_PROCESS_SPEEDUP`); the OccNets' 15-28 min in 2 processes, no speed-up
+#: measured; evaluations 2-10 min.
 FIT_MINUTES = {"smoke": {"strobenet": 0.3, "occnet": 0.2, "mean-shape": 0.1},
-               "cpu": {"strobenet": 60.0, "occnet": 28.0, "mean-shape": 0.5},
+               "cpu": {"strobenet": 45.0, "occnet": 22.0, "mean-shape": 0.5},
                "paper": {"strobenet": 3000.0, "occnet": 1500.0, "mean-shape": 2.0}}
 EVAL_MINUTES = {"smoke": 0.2, "cpu": 4.0, "paper": 30.0}
 #: Fit speed-up with ``--train-processes 2`` on the 2-core machine, by method family: StrobeNet's
@@ -92,6 +97,8 @@ def plan_suite(base: RunConfig) -> list[SuiteEntry]:
                                                     eval_views=(2,), ablation=ablation), True))
     entries.append(SuiteEntry("scaling", replace(base, method="strobenet", setting="canonical", views=2,
                                                  eval_views=SCALING_EVAL_VIEWS), False))
+    entries.append(SuiteEntry("scaling", replace(base, method="strobenet", setting="input", views=2,
+                                                 eval_views=INPUT_SCALING_EVAL_VIEWS), False))
     return entries
 
 
@@ -121,19 +128,77 @@ def select_entries(entries: list[SuiteEntry], tables=None, views=None, methods=N
     return out
 
 
+@dataclass
+class Timings:
+    """Minutes this machine measured: fits (by method, config hash, training views, ablation and
+    process count, from the fit records of a runs folder) and evaluations (by method and setting,
+    one eval view count each, from the run reports of a reports folder). Medians are used: a fit
+    that shared the machine with another job is slower, and one such does not move the estimate."""
+    fits: dict[tuple, list[float]] = field(default_factory=dict)
+    evals: dict[tuple, list[float]] = field(default_factory=dict)
+    used: dict[str, int] = field(default_factory=lambda: {"measured": 0, "default": 0})
+
+    def fit(self, key: tuple) -> float | None:
+        return statistics.median(self.fits[key]) if self.fits.get(key) else None
+
+    def eval(self, key: tuple) -> float | None:
+        return statistics.median(self.evals[key]) if self.evals.get(key) else None
+
+
+def measured_timings(runs_dir: Path, reports_dir: Path, profile: str) -> Timings:
+    """The fit and evaluation times of ``profile`` recorded in ``runs_dir`` (``fit.json`` of every
+    fit trained here; imported models, which record none, are left out) and ``reports_dir/runs``."""
+    from benchmark.harness import FIT_RECORD, complete_reports
+
+    timings = Timings()
+    for path in Path(runs_dir).glob(f"*/*/*/{FIT_RECORD}"):
+        try:
+            record = json.loads(path.read_text())
+            fit = record["fit"]
+            if fit.get("profile") != profile or record.get("imported") or not record.get("complete"):
+                continue
+            key = (fit["method"], fit["config_hash"], fit["train_views"], fit["ablation"], record["train_processes"])
+            timings.fits.setdefault(key, []).append(float(record["train_wall_s"]) / 60)
+        except (OSError, ValueError, KeyError, TypeError):
+            continue  # a fit being written, or of an older format: no measurement
+    for _, report in complete_reports(Path(reports_dir) / "runs"):
+        if report["profile"]["name"] == profile and report["samples"]:
+            key = (report["method"]["name"], report["setting"])
+            timings.evals.setdefault(key, []).append(report["wall_time_s"]["eval"] / 60)
+    return timings
+
+
+def _fit_key(entry: SuiteEntry, processes: int) -> tuple:
+    from benchmark.report import config_hash
+
+    c = entry.config
+    method = get_method(c.method)()
+    identity = method.fit_identity(method.make_config(c.profile, c.method_options))
+    return c.method, config_hash(identity), c.views, c.ablation, processes
+
+
 def estimate_minutes(entries: list[SuiteEntry], profile: str, categories: int, processes: int = 1,
-                     fits_to_make: dict[str, int] | None = None) -> float:
+                     fits_to_make: dict[str, int] | None = None, timings: Timings | None = None) -> float:
     """Minutes ``entries`` take on the 2-core machine; ``fits_to_make``: per entry key, how many of
-    its categories' fits are not finished yet (default: all ``categories``)."""
+    its categories' fits are not finished yet (default: all ``categories``). Each fit and
+    evaluation takes the median of the same ones in ``timings`` (the same method config, views,
+    ablation and process count), else the defaults of :data:`FIT_MINUTES` and :data:`EVAL_MINUTES`;
+    ``timings.used`` counts the fits estimated either way."""
     fits = FIT_MINUTES.get(profile, FIT_MINUTES["cpu"])
+    timings = timings or Timings()
     total = 0.0
     for entry in entries:
         family = "occnet" if entry.config.method.startswith("occnet") else entry.config.method
         if entry.fits:
-            speedup = TWO_PROCESS_SPEEDUP.get(family, 1.0) if processes >= 2 else 1.0
             to_make = categories if fits_to_make is None else fits_to_make.get(entry.key, categories)
-            total += fits.get(family, 0.0) * to_make / speedup
-        total += EVAL_MINUTES.get(profile, 2.0) * categories * len(entry.config.eval_views or (1,))
+            minutes = timings.fit(_fit_key(entry, processes))
+            timings.used["default" if minutes is None else "measured"] += to_make
+            if minutes is None:
+                speedup = TWO_PROCESS_SPEEDUP.get(family, 1.0) if processes >= 2 else 1.0
+                minutes = fits.get(family, 0.0) / speedup
+            total += minutes * to_make
+        per_eval = timings.eval((entry.config.method, entry.config.setting)) or EVAL_MINUTES.get(profile, 2.0)
+        total += per_eval * categories * len(entry.config.eval_views or (1,))
     return total
 
 

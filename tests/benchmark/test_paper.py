@@ -29,3 +29,29 @@ def test_compare_paper_prints_ratios_side_by_side(tmp_path):
 
 def test_compare_paper_on_an_empty_leaderboard():
     assert "| StrobeNet / OccNet-C | canonical | 1 |" in compare_paper({"entries": []})
+
+
+def test_tables_and_ratios_also_set_the_one_2_view_fit_beside_baselines_fitted_per_view_count(tmp_path):
+    from benchmark.leaderboard import markdown, read_leaderboard, update_leaderboard
+    from tests.benchmark.test_leaderboard import make_report
+
+    path = tmp_path / "leaderboard.json"
+    for name, method, trained, views, iou, cd in (
+            ("c1", "occnet-c", 1, 1, 50.0, 1.0), ("s1", "strobenet", 1, 1, 40.0, 1.5),
+            ("s2-1", "strobenet", 2, 1, 55.0, 0.8), ("s2-3", "strobenet", 2, 3, 60.0, 0.7),
+            ("c4", "occnet-c", 4, 4, 52.0, 1.0), ("s2-4", "strobenet", 2, 4, 65.0, 0.5)):
+        update_leaderboard(path, make_report(method, views, iou, cd, train_views=trained, run_id=name),
+                           tmp_path / f"{name}.json")
+    board = read_leaderboard(path)
+    table1 = markdown(board).split("### Table 1")[1].split("###")[0]
+    rows = [line.split(" | ")[:2] for line in table1.splitlines() if line[:4] in ("| 1 ", "| 3 ", "| 4 ")]
+    # 3 views is no count of the paper's tables (the view-scaling table has it)
+    assert rows == [["| 1", "occnet-c"], ["| 1", "strobenet"], ["| 1", "strobenet [trained on 2]"],
+                    ["| 4", "occnet-c"], ["| 4", "strobenet [trained on 2]"]]
+    text = compare_paper(board)
+    # laptop, 1 view: the paper's StrobeNet / OccNet-C 0.83 / 1.31 = 0.634 and 60.77 / 50.92 = 1.193 for both readings
+    assert "| StrobeNet / OccNet-C | canonical | 1 | 0.634 | 1.500 | 1.193 | 0.800 | no |" in text
+    assert "| StrobeNet [trained on 2] / OccNet-C | canonical | 1 | 0.634 | 0.800 | 1.193 | 1.100 | yes |" in text
+    # 4 views: 0.73 / 1.03 = 0.709, 65.21 / 60.30 = 1.081; no StrobeNet fitted on 4 views here
+    assert "| StrobeNet / OccNet-C | canonical | 4 | 0.709 | - | 1.081 | - | - |" in text
+    assert "| StrobeNet [trained on 2] / OccNet-C | canonical | 4 | 0.709 | 0.500 | 1.081 | 1.250 | yes |" in text

@@ -19,8 +19,9 @@ def test_plan_covers_the_papers_tables():
         assert ("table2", "occnet-f", "input", views, None) in described
     assert ("table3", "strobenet", "canonical", 2, "no-consistency") in described
     assert ("table3", "strobenet", "canonical", 2, "no-local-features") in described
-    scaling = [e for e in entries if e.table == "scaling"]
-    assert scaling[0].config.eval_views == (1, 2, 3, 4, 5, 6)
+    scaling = [(e.config.setting, e.config.views, e.config.eval_views, e.fits) for e in entries if e.table == "scaling"]
+    # the 2-view fit on every count, and in the input articulation on Table 2's other counts
+    assert scaling == [("canonical", 2, (1, 2, 3, 4, 5, 6), False), ("input", 2, (1, 4), False)]
     assert len({e.key for e in entries}) == len(entries)
 
 
@@ -97,8 +98,8 @@ def test_dry_run_prints_the_plan_and_an_estimate(tmp_path):
     result = CliRunner().invoke(main, ["suite", "--profile", "cpu", "--category", "laptop", "--dry-run",
                                        "--reports", str(tmp_path), "--runs", str(tmp_path / "runs")])
     assert result.exit_code == 0, result.output
-    assert result.output.count("[todo]") == 17 and "fits: finished" not in result.output
-    assert "17 of 17 runs to do; about" in result.output and "1 category" in result.output
+    assert result.output.count("[todo]") == 18 and "fits: finished" not in result.output
+    assert "18 of 18 runs to do; about" in result.output and "1 category" in result.output
     bad = CliRunner().invoke(main, ["suite", "--profile", "huge", "--dry-run"])
     assert bad.exit_code == 2 and "Valid values are" in bad.output
 
@@ -107,11 +108,11 @@ def test_dry_run_prints_the_plan_and_an_estimate(tmp_path):
 def test_the_smoke_suite_runs_every_real_method_into_tables_html_and_the_paper_comparison(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     # the 2-view part of the plan (every method, table and the scaling curve; the 1- and 4-view entries
-    # are the same code with another count, and planned by the tests above): 9 entries, 5 fits
+    # are the same code with another count, and planned by the tests above): 10 entries, 5 fits
     command = ["suite", "--profile", "smoke", "--category", "laptop", "--views", "2"]
     result = CliRunner().invoke(main, command)
     assert result.exit_code == 0, result.output
-    assert sum(line.startswith("done ") for line in result.output.splitlines()) == 9
+    assert sum(line.startswith("done ") for line in result.output.splitlines()) == 10
     # the smoke dataset has 2 poses x 2 views: the scaling curve stops at 4 views, saying why
     assert "5 view(s) not evaluated" in result.output
     board = CliRunner().invoke(main, ["leaderboard"])
@@ -128,7 +129,7 @@ def test_the_smoke_suite_runs_every_real_method_into_tables_html_and_the_paper_c
     assert paper.exit_code == 0 and "StrobeNet / OccNet-C" in paper.output and "0.713" in paper.output
     again = CliRunner().invoke(main, command)
     assert again.exit_code == 0  # all finished: nothing is redone
-    assert sum(line.startswith("skipped ") for line in again.output.splitlines()) == 9
+    assert sum(line.startswith("skipped ") for line in again.output.splitlines()) == 10
 
 
 def test_a_selection_keeps_the_chosen_tables_and_view_counts_and_refits_what_it_no_longer_shares():
@@ -137,7 +138,8 @@ def test_a_selection_keeps_the_chosen_tables_and_view_counts_and_refits_what_it_
     described = [(e.table, e.config.method, e.config.views, e.fits) for e in chosen]
     # table2's StrobeNet shares Table 1's canonical fit, which is not selected: it fits now
     assert described == [("table2", "mean-shape", None, True), ("table2", "strobenet", 2, True),
-                         ("table2", "occnet-f", 2, True), ("scaling", "strobenet", 2, False)]
+                         ("table2", "occnet-f", 2, True), ("scaling", "strobenet", 2, False),
+                         ("scaling", "strobenet", 2, False)]
     assert select_entries(entries) == [replace(e, fits=e.fits) for e in entries]
     with pytest.raises(ValueError, match="Unknown table.*Valid values are: table1, table2, table3, scaling"):
         select_entries(entries, tables=("table4",))
@@ -153,7 +155,7 @@ def test_dry_run_of_a_selection(tmp_path):
                                        "--tables", "table1,scaling", "--dry-run", "--reports", str(tmp_path),
                                        "--runs", str(tmp_path / "runs")])
     assert result.exit_code == 0, result.output
-    assert result.output.count("[todo]") == 4 and "4 of 4 runs to do" in result.output
+    assert result.output.count("[todo]") == 5 and "5 of 5 runs to do" in result.output
 
 
 def test_the_dry_run_knows_finished_fits_without_rendering_and_leaves_them_out_of_the_estimate(tmp_path):
@@ -180,6 +182,38 @@ def test_the_dry_run_knows_finished_fits_without_rendering_and_leaves_them_out_o
     assert shown.exit_code == 0, shown.output
     assert [line.rsplit("(", 1)[1] for line in shown.output.splitlines()[:3]] == [
         "fits: finished, reused)", "fits: to make)", "fits: to make)"]
+    assert "0 of the 2 fits to make timed by the same fits" in shown.output
+
+
+def test_the_estimate_takes_this_machines_fit_and_evaluation_times_where_it_has_them(tmp_path):
+    import json
+
+    from benchmark.harness import run_benchmark
+    from benchmark.suite import EVAL_MINUTES, FIT_MINUTES, estimate_minutes, measured_timings
+
+    base = RunConfig(method="mean-shape", profile="smoke", categories=("laptop",), data_cache=tmp_path / "cache",
+                     runs_dir=tmp_path / "runs", reports_dir=tmp_path / "reports")
+    run_benchmark(base, log=lambda s: None)
+    (record_path,) = (tmp_path / "runs").glob("mean-shape/laptop/*/fit.json")
+    record = json.loads(record_path.read_text())
+    # the other seed's mean-shape fit (same config, views, processes) is timed by this one's record
+    (entry,) = select_entries(plan_suite(replace(base, method="strobenet", seed=1)), ("table1",), (1,),
+                              ("mean-shape",))
+    timings = measured_timings(tmp_path / "runs", tmp_path / "reports", "smoke")
+    (report,) = (json.loads(p.read_text()) for p in (tmp_path / "reports" / "runs").glob("*.json"))
+    fit, evaluation = record["train_wall_s"] / 60, report["wall_time_s"]["eval"] / 60
+    assert estimate_minutes([entry], "smoke", 1, timings=timings) == pytest.approx(fit + evaluation)
+    assert timings.used == {"measured": 1, "default": 0}
+    # in two processes, another profile's record, an imported model: not the same fit, so the default
+    assert estimate_minutes([entry], "smoke", 1, processes=2, timings=timings) == \
+        pytest.approx(FIT_MINUTES["smoke"]["mean-shape"] + evaluation)
+    record_path.write_text(json.dumps(dict(record, imported={"file": "model.pt"})))
+    again = measured_timings(tmp_path / "runs", tmp_path / "reports", "smoke")
+    assert estimate_minutes([entry], "smoke", 1, timings=again) == pytest.approx(
+        FIT_MINUTES["smoke"]["mean-shape"] + evaluation)
+    assert estimate_minutes([entry], "cpu", 1, timings=measured_timings(tmp_path / "runs", tmp_path / "reports",
+                                                                          "cpu")) == \
+        pytest.approx(FIT_MINUTES["cpu"]["mean-shape"] + EVAL_MINUTES["cpu"])
 
 
 def test_every_run_field_is_either_part_of_a_suite_entrys_identity_or_operational():
