@@ -495,9 +495,9 @@ TABLE_VIEWS = (1, 2, 4)
 def table_rows(entries: list[dict], setting: str) -> list[dict]:
     """Table 1 (``canonical``) or 2 (``input``)'s rows: every method fitted on the view count it is
     scored on (the paper trains its baselines once per count), and, at the tables' view counts, a
-    fit scored on another count than it was trained on: StrobeNet takes any number of views, so its
-    one 2-view fit given 1 or 4 views is the reading of the paper's text (its baselines "cannot
-    generalize to an arbitrary number of views"), labelled "[trained on 2]"."""
+    fit scored on another count than it was trained on, labelled "[trained on 2]": StrobeNet takes
+    any number of views, and the paper, which says its baselines "cannot generalize to an arbitrary
+    number of views", does not say whether its StrobeNet rows are one 2-view model or one per count."""
     return [e for e in entries if e["setting"] == setting and e["ablation"] is None
             and (e["train_views"] in (None, e["eval_views"]) or e["eval_views"] in TABLE_VIEWS)]
 
