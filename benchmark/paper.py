@@ -193,7 +193,10 @@ def compare_paper(board: dict, current: dict | None = None) -> str:
                 first, second = on_common_seeds({"first": first, "second": second}).values()
                 if (seeds_label(first), seeds_label(second)) != before:
                     restricted = seeds_label(first)
-            on = covered if shared is None else [c for c in shared if c in PAPER_CATEGORIES]
+            # the paper's side on the categories the two rows have (both of one category in a
+            # three-category group: that category's column, not the mean column)
+            compared = first["categories"] if first is not None and second is not None else categories
+            on = [c for c in compared if c in PAPER_CATEGORIES]
             paper = _ratio(paper_value(setting, m1, a1, v1, on), paper_value(setting, m2, a2, v2, on))
             ours = _ratio(_means(first), _means(second))
             agree = "-"
@@ -203,8 +206,8 @@ def compare_paper(board: dict, current: dict | None = None) -> str:
                 if any(e["stale"] for e in (first, second)):
                     agree += f" {STALE_MARK}"
                     stale = True
-            if shared:
-                title += f" (on {', '.join(shared)})"
+            if set(compared) != set(categories):
+                title += f" (on {', '.join(compared)})"
             if restricted:
                 title += f" (seeds {restricted})"
             out.append(f"| {title} | {setting} | {views} | {_cell(paper and paper[0])} | {_cell(ours and ours[0])} | "

@@ -42,16 +42,22 @@ def test_tables_and_ratios_also_set_the_one_2_view_fit_beside_baselines_fitted_p
             ("c4", "occnet-c", 4, 4, 52.0, 1.0), ("s2-4", "strobenet", 2, 4, 65.0, 0.5)):
         update_leaderboard(path, make_report(method, views, iou, cd, train_views=trained, run_id=name),
                            tmp_path / f"{name}.json")
+    # another category in the group: the laptop-only ratios take the paper's laptop column, and say so
+    update_leaderboard(path, make_report("mean-shape", 1, 30.0, 3.0, train_views=None, categories=("oven",),
+                                         run_id="m"), tmp_path / "m.json")
     board = read_leaderboard(path)
     table1 = markdown(board).split("### Table 1")[1].split("###")[0]
     rows = [line.split(" | ")[:2] for line in table1.splitlines() if line[:4] in ("| 1 ", "| 3 ", "| 4 ")]
     # 3 views is no count of the paper's tables (the view-scaling table has it)
-    assert rows == [["| 1", "occnet-c"], ["| 1", "strobenet"], ["| 1", "strobenet [trained on 2]"],
+    assert rows == [["| 1", "mean-shape"], ["| 1", "occnet-c"], ["| 1", "strobenet"], ["| 1", "strobenet [trained on 2]"],
                     ["| 4", "occnet-c"], ["| 4", "strobenet [trained on 2]"]]
     text = compare_paper(board)
     # laptop, 1 view: the paper's StrobeNet / OccNet-C 0.83 / 1.31 = 0.634 and 60.77 / 50.92 = 1.193 for both readings
-    assert "| StrobeNet / OccNet-C | canonical | 1 | 0.634 | 1.500 | 1.193 | 0.800 | no |" in text
-    assert "| StrobeNet [trained on 2] / OccNet-C | canonical | 1 | 0.634 | 0.800 | 1.193 | 1.100 | yes |" in text
+    assert "| StrobeNet / OccNet-C (on laptop) | canonical | 1 | 0.634 | 1.500 | 1.193 | 0.800 | no |" in text
+    assert "| StrobeNet [trained on 2] / OccNet-C (on laptop) | canonical | 1 | 0.634 | 0.800 | 1.193 | 1.100 | yes |" \
+        in text
     # 4 views: 0.73 / 1.03 = 0.709, 65.21 / 60.30 = 1.081; no StrobeNet fitted on 4 views here
-    assert "| StrobeNet / OccNet-C | canonical | 4 | 0.709 | - | 1.081 | - | - |" in text
-    assert "| StrobeNet [trained on 2] / OccNet-C | canonical | 4 | 0.709 | 0.500 | 1.081 | 1.250 | yes |" in text
+    # nothing to compare: the paper's side over the group's categories, (0.73 + 1.34) / (1.03 + 1.95)
+    assert "| StrobeNet / OccNet-C | canonical | 4 | 0.695 | - | 1.159 | - | - |" in text
+    assert "| StrobeNet [trained on 2] / OccNet-C (on laptop) | canonical | 4 | 0.709 | 0.500 | 1.081 | 1.250 | yes |" \
+        in text
