@@ -552,14 +552,14 @@ def suite(profile, category, data, eval_data, seeds, reports, runs, data_cache, 
     # each seed is its own plan (seed is part of every entry's key); with one, lines stay as they were
     label = (lambda base: f"seed {base.seed}  ") if len(seeds) > 1 else (lambda base: "")
     if dry_run:
-        done = user_errors(load_state)(bases[0])["done"]
+        state = user_errors(load_state)(bases[0])
         todo, to_fit, total = [], {}, 0
         for base in bases:
             entries = user_errors(select_entries)(plan_suite(base), table_names, views_filter, method_names)
-            pending = [e for e in entries if e.key not in done]
+            pending = [e for e in entries if not e.done_in(state)]
             to_fit.update(user_errors(fits_to_make)(pending))
             for entry in entries:
-                if entry.key in done:
+                if entry.done_in(state):
                     click.echo(f"[done] {label(base)}{entry.describe()}")
                 else:
                     fit = ("fits: to make" if to_fit[entry.key] else "fits: finished, reused") if entry.fits else \

@@ -48,6 +48,8 @@ EVAL_MINUTES = {"smoke": 0.2, "cpu": 4.0, "paper": 30.0}
 TWO_PROCESS_SPEEDUP = {"strobenet": 1.79}
 #: RunConfig fields that change how a run works, not what it measures.
 OPERATIONAL_FIELDS = ("workers", "gallery", "verify", "train_processes", "reevaluate")
+#: RunConfig fields that name a folder (``model`` may be a published model's name, not a path).
+FOLDER_FIELDS = ("data", "eval_data", "data_cache", "runs_dir", "reports_dir")
 
 
 @dataclass(frozen=True)
@@ -59,13 +61,30 @@ class SuiteEntry:
     @property
     def key(self) -> str:
         """Identifies the entry's result: the run's fields and the method's full config (for the
-        model packages, their training profile's contents: an edited profile is redone).
-        Operational options (render and training processes, gallery PNGs, full verification) are left out, so
-        resuming with other ones skips what is done."""
+        model packages, their training profile's contents: an edited profile is redone), folders
+        as absolute paths (``--reports leaderboard`` and ``--reports /abs/leaderboard`` are one
+        plan). Operational options (render and training processes, gallery PNGs, full
+        verification) are left out, so resuming with other ones skips what is done."""
+        return self._key(resolve=True)
+
+    @property
+    def keys(self) -> tuple[str, str]:
+        """:attr:`key`, and the key suites recorded before 2026-12-24 (folders as typed): a state
+        written then still counts."""
+        return self._key(resolve=True), self._key(resolve=False)
+
+    def done_in(self, state: dict) -> bool:
+        return any(key in state["done"] for key in self.keys)
+
+    def _key(self, resolve: bool) -> str:
         fields = {k: v for k, v in asdict(self.config).items() if k not in OPERATIONAL_FIELDS}
         for name in ("eval_data", "model"):  # keys stay those made before these fields existed
             if fields[name] is None:
                 del fields[name]
+        if resolve:
+            for name in FOLDER_FIELDS:
+                if fields.get(name) is not None:
+                    fields[name] = str(Path(fields[name]).resolve())
         method = get_method(self.config.method)()
         fields["method_config"] = asdict(method.make_config(self.config.profile, self.config.method_options))
         text = json.dumps(fields, sort_keys=True, default=str)
@@ -230,7 +249,7 @@ def run_suite(base: RunConfig, log: Callable[[str], None] = print, tables=None, 
     :func:`select_entries`) in order; returns (entry, "done" | "skipped" | error text)."""
     results = []
     for entry in select_entries(plan_suite(base), tables, views, methods):
-        if entry.key in load_state(base)["done"]:
+        if entry.done_in(load_state(base)):
             results.append((entry, "skipped"))
             continue
         log(f"suite: {entry.describe()}")

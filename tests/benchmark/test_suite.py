@@ -239,7 +239,28 @@ def test_eval_data_makes_other_entries_and_leaves_the_in_distribution_keys_as_th
               if k not in suite_module.OPERATIONAL_FIELDS and k not in ("eval_data", "model")}  # made before both
     fields["method_config"] = asdict(get_method("strobenet")().make_config("smoke", {}))
     before = hashlib.sha256(json.dumps(fields, sort_keys=True, default=str).encode()).hexdigest()[:16]
-    assert entry.key == before
+    assert entry.keys == (entry.key, before)  # a state of suites before folders were resolved still counts
     (other,) = select_entries(plan_suite(RunConfig(method="strobenet", profile="smoke", eval_data=tmp_path)),
                               ("table1",), (2,), ("strobenet",))
     assert other.key != entry.key and other.describe().endswith(f"tested on {tmp_path}")
+
+
+def test_a_folder_named_relative_or_absolute_is_one_plan_and_older_states_still_count(tmp_path, monkeypatch):
+    import json
+
+    from benchmark.suite import load_state
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(suite_module, "run_benchmark", lambda config, log=print: None)
+    relative = RunConfig(method="strobenet", profile="smoke", reports_dir="reports", runs_dir="runs")
+    absolute = replace(relative, reports_dir=tmp_path / "reports", runs_dir=tmp_path / "runs")
+    first = run_suite(relative, log=lambda s: None, tables=("table3",))
+    assert [status for _, status in first] == ["done", "done"]
+    assert [status for _, status in run_suite(absolute, log=lambda s: None, tables=("table3",))] == ["skipped"] * 2
+    # a state written before keys resolved their folders: its keys are those of the folders as typed
+    state = load_state(relative)
+    state["done"] = {entry.keys[1]: entry.describe() for entry, _ in first}
+    (tmp_path / "reports" / "suite-smoke.json").write_text(json.dumps(state))
+    assert [status for _, status in run_suite(relative, log=lambda s: None, tables=("table3",))] == ["skipped"] * 2
+    other = replace(relative, runs_dir="other-runs")  # other fits: another plan
+    assert [status for _, status in run_suite(other, log=lambda s: None, tables=("table3",))] == ["done"] * 2
