@@ -211,8 +211,9 @@ def test_the_estimate_takes_this_machines_fit_and_evaluation_times_where_it_has_
     again = measured_timings(tmp_path / "runs", tmp_path / "reports", "smoke")
     assert estimate_minutes([entry], "smoke", 1, timings=again) == pytest.approx(
         FIT_MINUTES["smoke"]["mean-shape"] + evaluation)
-    assert estimate_minutes([entry], "cpu", 1, timings=measured_timings(tmp_path / "runs", tmp_path / "reports",
-                                                                          "cpu")) == \
+    other_profile = measured_timings(tmp_path / "runs", tmp_path / "reports", "cpu")
+    assert not other_profile.fits and not other_profile.evals
+    assert estimate_minutes([entry], "cpu", 1, timings=other_profile) == \
         pytest.approx(FIT_MINUTES["cpu"]["mean-shape"] + EVAL_MINUTES["cpu"])
 
 
