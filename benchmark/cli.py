@@ -556,10 +556,11 @@ def suite(profile, category, data, eval_data, seeds, reports, runs, data_cache, 
         todo, to_fit, total = [], {}, 0
         for base in bases:
             entries = user_errors(select_entries)(plan_suite(base), table_names, views_filter, method_names)
-            pending = [e for e in entries if not e.done_in(state)]
+            done = [entry.done_in(state) for entry in entries]
+            pending = [e for e, finished in zip(entries, done, strict=True) if not finished]
             to_fit.update(user_errors(fits_to_make)(pending))
-            for entry in entries:
-                if entry.done_in(state):
+            for entry, finished in zip(entries, done, strict=True):
+                if finished:
                     click.echo(f"[done] {label(base)}{entry.describe()}")
                 else:
                     fit = ("fits: to make" if to_fit[entry.key] else "fits: finished, reused") if entry.fits else \

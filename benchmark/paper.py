@@ -186,7 +186,7 @@ def compare_paper(board: dict, current: dict | None = None) -> str:
         out.append("|---|---|---|---|---|---|---|---|---|")
         for title, setting, (m1, a1, v1, *t1), (m2, a2, v2), views in comparisons():
             first, second = _entry(entries, setting, m1, a1, v1, *t1), _entry(entries, setting, m2, a2, v2)
-            first, second, shared = on_shared_categories(first, second)
+            first, second, _ = on_shared_categories(first, second)
             restricted = None
             if first is not None and second is not None:
                 before = seeds_label(first), seeds_label(second)
