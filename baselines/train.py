@@ -88,11 +88,13 @@ class OccNetProfile:
                              f"Valid values are: {', '.join(CRITERIA)}")
 
     @classmethod
-    def load(cls, name: str) -> OccNetProfile:
-        """The profile ``name`` from ``manifests/profiles/occnet/``; unknown fields are refused."""
+    def load(cls, name: str, views: int | None = None) -> OccNetProfile:
+        """The profile ``name`` from ``manifests/profiles/occnet/`` as a fit on ``views`` views
+        trains with it (its ``[by_views.N]`` table: ``datagen.categories.load_profile``); unknown
+        fields are refused."""
         from datagen.categories import load_profile
 
-        data = load_profile("occnet", name)
+        data = load_profile("occnet", name, views)
         known = {f.name for f in fields(cls)}
         unknown = sorted(set(data) - known)
         if unknown:
@@ -181,7 +183,7 @@ def train_occnet(run: OccNetRun, out: str | Path, *, resume: bool = False, progr
     from baselines.occnet import OccNet, OccNetConfig
     from training.loop import TrainConfig, train
 
-    profile = profile or OccNetProfile.load(run.profile)
+    profile = profile or OccNetProfile.load(run.profile, run.num_views)
     if run.seed is not None:
         profile = replace(profile, seed=int(run.seed))
     items, volume = training_items(run, profile)

@@ -116,9 +116,10 @@ class PackageAdapter(Method):
         self.model = None
         self.setting = "canonical"
 
-    def make_config(self, profile: str, overrides: dict | None = None):
+    def make_config(self, profile: str, overrides: dict | None = None, views: int | None = None):
+        # settings as the package's trainer reads them for a fit on `views` views (its [by_views.N])
         values = {"profile": profile, **(overrides or {})}
-        values.setdefault("settings", load_profile(self.profile_package, values["profile"]))
+        values.setdefault("settings", load_profile(self.profile_package, values["profile"], views))
         return make_dataclass_config(AdapterConfig, values, self.name)
 
     @classmethod

@@ -468,7 +468,7 @@ def finished_fits(config: RunConfig) -> dict[str, bool]:
     done = {}
     for category in categories:
         method = cls()
-        info, legacy = fit_description(method, method.make_config(profile.name, config.method_options), config,
+        info, legacy = fit_description(method, method.make_config(profile.name, config.method_options, views), config,
                                        category, views, training, manifest_sha)
         done[category] = any(_finished(fit_folder(config.runs_dir, cls.name, category, d), d)
                              for d in (info, legacy) if d is not None)
@@ -571,7 +571,7 @@ def run_benchmark(config: RunConfig, log: Callable[[str], None] = print) -> RunO
     method_config = None
     for category in categories:
         method = cls()
-        method_config = method.make_config(profile.name, config.method_options)
+        method_config = method.make_config(profile.name, config.method_options, views)
         train_data = TrainData(dataset, category, config.setting, views, config.seed, profile.name,
                                ablation=config.ablation, processes=config.train_processes)
         fit_info, legacy_info = fit_description(method, method_config, config, category, views, training_dataset,

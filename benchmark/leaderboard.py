@@ -218,7 +218,7 @@ def rebuild_leaderboard(path: Path, reports_dir: Path, current: dict | None = No
         if report["status"] == "complete":
             entries.append(entry_from_report(report, report_path, path.parent))
     wanted = current_configs(entries) if current is None else current
-    is_current = [wanted.get((e["method"], e["profile"])) == e["config_hash"] for e in entries]
+    is_current = [wanted.get(config_key(e)) == e["config_hash"] for e in entries]
     for entry, now in sorted(zip(entries, is_current, strict=True), key=lambda pair: pair[1]):
         merge_entry(board, entry, current=now)
     board["entries"].sort(key=_sort_key)
@@ -310,32 +310,39 @@ STALE_LINE = (f"{STALE_MARK} run with another config of the method than it has n
               "edited): not comparable with the others until re-run (`benchmark suite` redoes it).")
 
 
-def current_configs(entries: list[dict]) -> dict[tuple[str, str], str]:
-    """(method, profile) -> the hash of that method's config for that profile as it is now (for
-    the model packages: their profile file's contents). Methods that cannot make one here (not
-    registered, profile gone) are left out, and their entries are never marked."""
+def current_configs(entries: list[dict]) -> dict[tuple[str, str, int | None], str]:
+    """(method, profile, training views) -> the hash of that method's config for a fit on those
+    views with that profile as it is now (for the model packages: their profile file's contents,
+    its ``[by_views.N]`` settings applied). Methods that cannot make one here (not registered,
+    profile gone) are left out, and their entries are never marked."""
     from dataclasses import asdict
 
     from benchmark.methods import get_method
     from benchmark.report import config_hash
 
     out = {}
-    for method, profile in {(e["method"], e["profile"]) for e in entries}:
+    for key in {config_key(e) for e in entries}:
+        method, profile, views = key
         try:
-            out[(method, profile)] = config_hash(asdict(get_method(method)().make_config(profile)))
+            out[key] = config_hash(asdict(get_method(method)().make_config(profile, views=views)))
         except Exception:  # noqa: BLE001 - an unknown method or profile only means "cannot tell"
             continue
     return out
 
 
-def mark_stale(entries: list[dict], current: dict[tuple[str, str], str] | None = None) -> list[dict]:
+def config_key(entry: dict) -> tuple[str, str, int | None]:
+    """The key of ``entry``'s method config in :func:`current_configs`."""
+    return entry["method"], entry["profile"], entry["train_views"]
+
+
+def mark_stale(entries: list[dict], current: dict[tuple[str, str, int | None], str] | None = None) -> list[dict]:
     """Copies of ``entries`` with ``stale``: True where ``current`` (see :func:`current_configs`)
-    knows the entry's method and profile and the entry was run with another config. A run of a
-    new config supersedes an entry of its key when it lands; until every key is re-run, the
-    older config's entries stay and are marked. Without ``current`` nothing is marked."""
+    knows the entry's method, profile and training views and the entry was run with another
+    config. A run of a new config supersedes an entry of its key when it lands; until every key
+    is re-run, the older config's entries stay and are marked. Without ``current`` nothing is marked."""
     current = current or {}
-    return [dict(e, stale=(e["method"], e["profile"]) in current
-                 and e.get("config_hash") != current[(e["method"], e["profile"])]) for e in entries]
+    return [dict(e, stale=config_key(e) in current and e.get("config_hash") != current[config_key(e)])
+            for e in entries]
 
 
 def _label(entry: dict) -> str:

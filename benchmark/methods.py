@@ -164,8 +164,10 @@ class Method(ABC):
         category in every run report so a number can be traced to it."""
         return {}
 
-    def make_config(self, profile: str, overrides: dict | None = None):
-        """The method's config for ``profile`` with ``overrides`` (field -> value) applied."""
+    def make_config(self, profile: str, overrides: dict | None = None, views: int | None = None):
+        """The method's config for ``profile`` with ``overrides`` (field -> value) applied, for a
+        fit on ``views`` training views (None: a method without images, or the profile's own
+        values; a method whose profile has settings by view count resolves them here)."""
         return make_dataclass_config(self.config_class, overrides or {}, self.name)
 
     def fit_identity(self, config) -> dict:

@@ -32,18 +32,47 @@ def manifests_dir() -> Path:
     return Path(override) if override else Path(__file__).resolve().parents[1] / "manifests"
 
 
-def load_profile(kind: str, name: str) -> dict:
+#: A profile's table of settings by training view count: ``[by_views.1]`` holds what a fit on one
+#: view takes instead of the profile's own values (e.g. more items per step, so it sees as many
+#: images per step as a fit on the profile's ``views``). Resolved by :func:`load_profile`.
+BY_VIEWS = "by_views"
+
+
+def load_profile(kind: str, name: str, views: int | None = None) -> dict:
     """The training or evaluation profile ``manifests/profiles/<kind>/<name>.toml`` as a dict
-    (kind: strobenet, occnet, ...); an unknown name lists the valid ones."""
+    (kind: strobenet, occnet, ...) as a fit on ``views`` views trains with it: its ``by_views``
+    table taken out and, when it has an entry for ``views``, that entry's fields set (a ``[model]``
+    table is merged field by field). ``views`` None: the profile's own values. An unknown name
+    lists the valid ones; a malformed ``by_views`` names the field."""
     folder = manifests_dir() / "profiles" / kind
     path = folder / f"{name}.toml"
     if not path.is_file():
         valid = sorted(p.stem for p in folder.glob("*.toml"))
         raise ValueError(f"Unknown {kind} profile {name!r}. Valid values are: {', '.join(valid) or '(none)'}")
     try:
-        return tomllib.loads(path.read_text())
+        table = tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as error:
         raise ValueError(f"{path}: not valid TOML: {error}") from error
+    return profile_for_views(table, views, path)
+
+
+def profile_for_views(table: dict, views: int | None, where: str | Path = "profile") -> dict:
+    """``table`` (a profile file's contents) as a fit on ``views`` views trains with it (see
+    :func:`load_profile`); ``where`` names the file in errors."""
+    table = dict(table)
+    by_views = table.pop(BY_VIEWS, {})
+    if not isinstance(by_views, dict):
+        raise ValueError(f"{where}: field {BY_VIEWS!r}: expected a table of view counts, got {by_views!r}")
+    for count, fields_ in by_views.items():
+        if not (str(count).isdigit() and int(count) >= 1 and isinstance(fields_, dict)):
+            raise ValueError(f"{where}: field '{BY_VIEWS}.{count}': expected a view count >= 1 holding a table "
+                             f"of profile fields, got {fields_!r}")
+    for key, value in (by_views.get(str(views), {}) if views is not None else {}).items():
+        if isinstance(value, dict) and isinstance(table.get(key), dict):
+            table[key] = {**table[key], **value}
+        else:
+            table[key] = value
+    return table
 
 
 class ManifestError(ValueError):

@@ -276,6 +276,8 @@ class Profile:
     union_steps: steps of the union stage (stage 1 frozen; stage 2 on the union of a random
     number of views, 1..union_views, per item; 0 = no union stage), union_batch_size its items
     per step (None = end_to_end_batch_size).
+    A profile file's ``[by_views.N]`` table holds what a fit on N views takes instead of these
+    values; :func:`load_strobenet_profile` applies it for the fit's view count.
     """
 
     name: str
@@ -379,8 +381,10 @@ class Profile:
         return cls(name=name, **merged)
 
 
-def load_strobenet_profile(name: str) -> Profile:
-    """The profile ``manifests/profiles/strobenet/<name>.toml``; unknown names list the valid ones."""
+def load_strobenet_profile(name: str, views: int | None = None) -> Profile:
+    """The profile ``manifests/profiles/strobenet/<name>.toml`` as a fit on ``views`` views trains
+    with it (its ``[by_views.N]`` table applied: ``datagen.categories.load_profile``; None: the
+    profile's own values); unknown names list the valid ones."""
     from datagen.categories import load_profile
 
-    return Profile.from_dict(name, load_profile("strobenet", name))
+    return Profile.from_dict(name, load_profile("strobenet", name, views))

@@ -54,13 +54,14 @@ def train_strobenet(data: str | Path, category: str, views: int, profile: str | 
     "without local features" variants). init_from: a trained model (``model.pt`` or its run
     folder) whose weights the run starts from instead of random ones (its network sizes must be
     the profile's); with ``stage1_steps=0 end_to_end_steps=0 union_steps=N`` it adds a union
-    stage to a trained model."""
+    stage to a trained model. A profile given by name is read as a fit on ``views`` views trains
+    with it (its ``[by_views.N]`` table: :func:`strobenet.config.load_strobenet_profile`)."""
     from datagen.reader import open_dataset
     from strobenet.api import MODEL_NAME, save_model
     from strobenet.data import StrobeNetDataset, category_statistics
     from strobenet.model import StrobeNet
 
-    profile = load_strobenet_profile(profile) if isinstance(profile, str) else profile
+    profile = load_strobenet_profile(profile, views) if isinstance(profile, str) else profile
     if overrides:
         profile = profile.override(overrides)
     if ablation is not None and ablation not in ABLATIONS:

@@ -204,7 +204,8 @@ def test_entries_of_another_config_than_the_methods_current_one_are_marked_until
     update_leaderboard(path, make_report("strobenet", 1, 55.0, 1.0), tmp_path / "s1.json")  # the old config
     newer = dict(config_hash="1" * 16, date="2026-02-01T00:00:00Z")
     update_leaderboard(path, make_report("strobenet", 2, 60.0, 0.9, **newer), tmp_path / "s2.json")
-    current = {("strobenet", "cpu"): "1" * 16, ("occnet-c", "cpu"): "0" * 16}
+    current = {("strobenet", "cpu", 1): "1" * 16, ("strobenet", "cpu", 2): "1" * 16,
+               ("occnet-c", "cpu", 2): "0" * 16}
     text = markdown(read_leaderboard(path), current)
     assert "| 1 | strobenet † |" in text and "| 2 | strobenet |" in text and "| 2 | occnet-c |" in text
     assert "† run with another config" in text
@@ -214,6 +215,28 @@ def test_entries_of_another_config_than_the_methods_current_one_are_marked_until
     text = markdown(read_leaderboard(path), current)
     assert "†" not in text and "| 1 | strobenet |" in text
 
+
+
+def test_settings_for_one_view_count_mark_only_the_entries_trained_on_that_count(tmp_path, monkeypatch):
+    import shutil
+    from dataclasses import asdict
+
+    from benchmark.leaderboard import current_configs, entry_from_report, mark_stale
+    from benchmark.methods import get_method
+    from benchmark.report import config_hash
+    from datagen.categories import manifests_dir
+
+    shutil.copytree(manifests_dir(), tmp_path / "manifests")
+    monkeypatch.setenv("STROBENET_MANIFESTS", str(tmp_path / "manifests"))
+    made = config_hash(asdict(get_method("strobenet")().make_config("cpu", views=2)))  # what the runs were made with
+    entries = [entry_from_report(make_report("strobenet", views, config_hash=made, run_id=f"s{views}", **extra),
+                                 tmp_path / f"s{views}.json", tmp_path)
+               for views, extra in ((1, {}), (2, {}), (4, {"train_views": 2}))]
+    assert not any(e["stale"] for e in mark_stale(entries, current_configs(entries)))
+    profile = tmp_path / "manifests" / "profiles" / "strobenet" / "cpu.toml"
+    profile.write_text(profile.read_text() + "\n[by_views.1]\nbatch_size = 16\n")
+    stale = {e["run_id"]: e["stale"] for e in mark_stale(entries, current_configs(entries))}
+    assert stale == {"s1": True, "s2": False, "s4": False}  # the 2-view fit given 4 views is a 2-view config
 
 def test_a_rebuild_keeps_the_current_configs_run_even_when_an_older_config_ran_later(tmp_path, monkeypatch):
     import benchmark.leaderboard as leaderboard
@@ -228,7 +251,7 @@ def test_a_rebuild_keeps_the_current_configs_run_even_when_an_older_config_ran_l
     for name, report in (("a", current), ("b", later_old)):
         (runs / f"{name}.json").write_text(json.dumps(report))
     board = leaderboard.rebuild_leaderboard(tmp_path / "leaderboard.json", runs,
-                                            current={("mean-shape", "cpu"): "c" * 16})
+                                            current={("mean-shape", "cpu", None): "c" * 16})
     assert [e["run_id"] for e in board["entries"]] == ["tuned"]
     board = leaderboard.rebuild_leaderboard(tmp_path / "leaderboard.json", runs, current={})
     assert [e["run_id"] for e in board["entries"]] == ["untuned"]  # by date alone, the later run
@@ -270,7 +293,7 @@ def test_views_plot_lines_keep_older_configs_apart_and_draw_the_mean_shape_as_a_
                entry(views=1, iou=20, run_id="old1", train_views=2),  # scaling point of the old config
                entry(views=3, iou=30, run_id="old3", train_views=2),
                entry(method="mean-shape", views=1, iou=25, train_views=None, run_id="floor", config_hash="2" * 16)]
-    current = {("strobenet", "cpu"): "1" * 16, ("mean-shape", "cpu"): "2" * 16}
+    current = {("strobenet", "cpu", 2): "1" * 16, ("mean-shape", "cpu", None): "2" * 16}
     series = {s["label"]: s for s in view_series(mark_stale(entries, current))}
     assert set(series) == {"strobenet, trained on 2", "strobenet, trained on 2 † older config",
                            "mean-shape, no views"}

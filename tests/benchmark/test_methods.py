@@ -392,6 +392,34 @@ def test_a_package_config_holds_its_profile_so_an_edited_profile_is_another_fit(
         adapter.make_config("huge")
 
 
+
+@pytest.mark.parametrize(("method", "package"), [("strobenet", "strobenet"), ("occnet-c", "occnet")])
+def test_settings_for_one_view_count_change_the_config_of_fits_on_that_count_only(tmp_path, monkeypatch, method,
+                                                                                  package):
+    import shutil
+    from dataclasses import asdict
+
+    from baselines.train import OccNetProfile
+    from benchmark.report import config_hash
+    from datagen.categories import manifests_dir
+    from strobenet.config import load_strobenet_profile
+
+    shutil.copytree(manifests_dir(), tmp_path / "manifests")
+    monkeypatch.setenv("STROBENET_MANIFESTS", str(tmp_path / "manifests"))
+    adapter = get_method(method)()
+    hashes = lambda: {v: config_hash(asdict(adapter.make_config("smoke", views=v))) for v in (None, 1, 2)}  # noqa: E731
+    before = hashes()
+    assert before[None] == before[1] == before[2]
+    profile = tmp_path / "manifests" / "profiles" / package / "smoke.toml"
+    profile.write_text(profile.read_text() + "\n[by_views.1]\nbatch_size = 3\n")
+    after = hashes()
+    assert after[2] == after[None] == before[2]  # fits on other counts keep their config, so their key
+    assert after[1] != before[1] and adapter.make_config("smoke", views=1).settings["batch_size"] == 3
+    assert "by_views" not in adapter.make_config("smoke", views=1).settings
+    # and the package's trainer reads the profile the same way
+    load = load_strobenet_profile if package == "strobenet" else OccNetProfile.load
+    assert load("smoke", 1).batch_size == 3 and load("smoke", 2).batch_size == load("smoke").batch_size != 3
+
 def test_nodes_where_exactly_half_the_shapes_are_inside_count_as_inside():
     # Two training shapes that overlap nowhere: every occupied node has mean occupancy 0.5.
     volume = (np.zeros(3), np.ones(3))

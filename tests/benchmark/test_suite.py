@@ -94,6 +94,24 @@ def test_an_edited_training_profile_redoes_that_methods_runs(tmp_path, monkeypat
         ("mean-shape", "skipped"), ("strobenet", "skipped"), ("occnet-c", "done")]
 
 
+
+def test_settings_for_one_view_count_redo_the_runs_trained_on_that_count_only(tmp_path, monkeypatch):
+    import shutil
+
+    from datagen.categories import manifests_dir
+
+    shutil.copytree(manifests_dir(), tmp_path / "manifests")
+    monkeypatch.setenv("STROBENET_MANIFESTS", str(tmp_path / "manifests"))
+    monkeypatch.setattr(suite_module, "run_benchmark", lambda config, log=print: None)
+    base = RunConfig(method="strobenet", profile="smoke", reports_dir=tmp_path)
+    run_suite(base, log=lambda s: None, tables=("table1",), views=(1, 2))
+    profile = tmp_path / "manifests" / "profiles" / "strobenet" / "smoke.toml"
+    profile.write_text(profile.read_text() + "\n[by_views.1]\nbatch_size = 3\n")
+    results = run_suite(base, log=lambda s: None, tables=("table1",), views=(1, 2))
+    assert [(e.config.method, e.config.views, status) for e, status in results] == [
+        ("mean-shape", None, "skipped"), ("strobenet", 1, "done"), ("occnet-c", 1, "skipped"),
+        ("strobenet", 2, "skipped"), ("occnet-c", 2, "skipped")]
+
 def test_dry_run_prints_the_plan_and_an_estimate(tmp_path):
     result = CliRunner().invoke(main, ["suite", "--profile", "cpu", "--category", "laptop", "--dry-run",
                                        "--reports", str(tmp_path), "--runs", str(tmp_path / "runs")])

@@ -64,3 +64,20 @@ def test_bad_manifest_names_file_and_field(tmp_path, old, new, message):
     with pytest.raises(ManifestError, match=message) as info:
         load_category(path)
     assert str(path) in str(info.value) and "\n" not in str(info.value)
+
+
+def test_a_profile_takes_its_settings_for_the_fits_view_count_and_names_a_bad_table(tmp_path):
+    from datagen.categories import profile_for_views
+
+    table = {"batch_size": 8, "lr": 1e-3, "model": {"widths": [16, 32], "norm": "group"},
+             "by_views": {"1": {"batch_size": 16, "model": {"norm": "batch"}}, "4": {"lr": 5e-4}}}
+    assert profile_for_views(table, 1) == {"batch_size": 16, "lr": 1e-3, "model": {"widths": [16, 32], "norm": "batch"}}
+    assert profile_for_views(table, 4) == {"batch_size": 8, "lr": 5e-4, "model": {"widths": [16, 32], "norm": "group"}}
+    # a count with no entry, or no count at all: the profile's own values, without the table
+    assert profile_for_views(table, 2) == profile_for_views(table, None) == {k: v for k, v in table.items()
+                                                                             if k != "by_views"}
+    assert table["batch_size"] == 8 and table["model"]["norm"] == "group"  # the caller's dict is left alone
+    for bad, field in (({"by_views": 3}, "'by_views'"), ({"by_views": {"one": {"lr": 1}}}, "'by_views.one'"),
+                       ({"by_views": {"0": {"lr": 1}}}, "'by_views.0'"), ({"by_views": {"1": 5}}, "'by_views.1'")):
+        with pytest.raises(ValueError, match=f"p.toml: field {field}: expected"):
+            profile_for_views(bad, 1, "p.toml")

@@ -86,6 +86,34 @@ def test_set_overrides_profile_fields_and_records_them(tiny_dataset, tmp_path):
     assert bad.exit_code == 2 and "unknown field 'bogus'" in bad.output
 
 
+
+def test_a_fit_on_a_view_count_the_profile_sets_apart_trains_and_records_its_settings(tiny_dataset, tmp_path,
+                                                                                      monkeypatch):
+    """``[by_views.1]`` in the profile: a 1-view fit trains with those settings and records them,
+    so only the 1-view settings stand for it (``check_trained_as``); a 2-view fit is unchanged."""
+    import shutil
+
+    from datagen.categories import load_profile, manifests_dir
+    from strobenet.api import check_trained_as
+
+    shutil.copytree(manifests_dir(), tmp_path / "manifests")
+    monkeypatch.setenv("STROBENET_MANIFESTS", str(tmp_path / "manifests"))
+    profile = tmp_path / "manifests" / "profiles" / "strobenet" / "smoke.toml"
+    profile.write_text(profile.read_text() + "\n[by_views.1]\nbatch_size = 3\nstage1_steps = 2\nend_to_end_steps = 1\n")
+    assert load_strobenet_profile("smoke", 2) == load_strobenet_profile("smoke")
+    result = CliRunner().invoke(main, ["train", "--data", str(tiny_dataset), "--category", "laptop", "--views", "1",
+                                       "--profile", "smoke", "--out", str(tmp_path / "run"), "--no-progress"])
+    assert result.exit_code == 0, result.output
+    run = json.loads((tmp_path / "run" / "run.json").read_text())
+    assert run["schedule"] == {"stage1": 2, "end_to_end": 1, "union": 0} and run["profile"]["batch_size"] == 3
+    assert "1 end-to-end steps of 3" in result.output and run["profile_overrides"] == {}
+    fit = dict(profile="smoke", category="laptop", data_config_hash=run["data"]["config_hash"], views=1, seed=0,
+               ablation=None)
+    model = load_model(tmp_path / "run")
+    check_trained_as(model, "run", settings=load_profile("strobenet", "smoke", 1), **fit)
+    with pytest.raises(ValueError, match="field 'run.profile.batch_size': the model was trained with 3"):
+        check_trained_as(model, "run", settings=load_profile("strobenet", "smoke", 2), **fit)
+
 def test_a_union_stage_on_top_of_a_trained_model(smoke_run, tiny_dataset, tmp_path):
     """--init-from a trained run and only union steps: stage 1 keeps the trained weights, stage 2
     moves, the run records the schedule and where its weights came from; the union's grid
