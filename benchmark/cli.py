@@ -538,6 +538,7 @@ def suite(profile, category, data, eval_data, seeds, reports, runs, data_cache, 
         load_state,
         measured_timings,
         plan_suite,
+        reported_entries,
         run_suite,
         select_entries,
     )
@@ -556,7 +557,8 @@ def suite(profile, category, data, eval_data, seeds, reports, runs, data_cache, 
         todo, to_fit, total = [], {}, 0
         for base in bases:
             entries = user_errors(select_entries)(plan_suite(base), table_names, views_filter, method_names)
-            done = [entry.done_in(state) for entry in entries]
+            reported = user_errors(reported_entries)([e for e in entries if not e.done_in(state)], reports)
+            done = [entry.done_in(state) or entry.key in reported for entry in entries]
             pending = [e for e, finished in zip(entries, done, strict=True) if not finished]
             to_fit.update(user_errors(fits_to_make)(pending))
             for entry, finished in zip(entries, done, strict=True):

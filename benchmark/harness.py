@@ -449,6 +449,15 @@ def finished_fits(config: RunConfig) -> dict[str, bool]:
     run of it trains nothing), found as :func:`run_benchmark` would look, without rendering or
     checking any data (``benchmark suite --dry-run``). The profile's dataset need not be rendered:
     its recipe names the fits."""
+    _, fits = _fit_names(config)
+    return {category: any(_finished(fit_folder(config.runs_dir, config.method, category, d), d) for d in names)
+            for category, names in fits.items()}
+
+
+def _fit_names(config: RunConfig) -> tuple[str, dict[str, tuple[dict, ...]]]:
+    """(the training data's :func:`benchmark.leaderboard.dataset_id`; per category of ``config``,
+    what names its fit: :func:`fit_description` now, and before commit 4bff05f when known),
+    without rendering or checking any data."""
     from datagen.categories import category_names
 
     cls = get_method(config.method)
@@ -465,14 +474,43 @@ def finished_fits(config: RunConfig) -> dict[str, bool]:
         manifest = Path(config.data_cache) / f"{profile.name}-{recipe}" / MANIFEST_NAME
         manifest_sha = sha256_of(manifest) if manifest.is_file() else None
         training = recipe[:12]
-    done = {}
+    names = {}
     for category in categories:
         method = cls()
         info, legacy = fit_description(method, method.make_config(profile.name, config.method_options, views), config,
                                        category, views, training, manifest_sha)
-        done[category] = any(_finished(fit_folder(config.runs_dir, cls.name, category, d), d)
-                             for d in (info, legacy) if d is not None)
-    return done
+        names[category] = tuple(d for d in (info, legacy) if d is not None)
+    return training, names
+
+
+def reported_run(config: RunConfig, reports: list[tuple[Path, dict]]) -> list[Path] | None:
+    """The reports among ``reports`` (complete run reports, e.g. :func:`complete_reports`) that hold
+    the results ``config`` makes, one per evaluated view count, at any code version: the same
+    method config, training data, setting, seed, view counts, categories and profile, so fits
+    that mean the same (their folders' keys have changed with the code: named by the manifest's
+    checksum before 4bff05f, by the whole profile before calibrate_parts was settled after the
+    fit); so ``benchmark suite`` counts a run made by another command (``benchmark run``, a model
+    imported with ``--model``) as done. None unless every view count has one, and always for runs
+    scored on other data (``eval_data``), whose reports name that data only by checksum."""
+    from dataclasses import asdict
+
+    if config.eval_data is not None:
+        return None
+    cls = get_method(config.method)
+    views, eval_views = check_method_options(cls, config)
+    training, fits = _fit_names(config)
+    wanted = (cls.name, config_hash(asdict(cls().make_config(config.profile, config.method_options, views))),
+              config.ablation, config.setting, views, config.seed, config.profile, training, sorted(fits))
+    found: dict[int, Path] = {}
+    for path, report in reports:
+        method = report["method"]
+        if report.get("eval_dataset") or report["eval_views"] not in eval_views or report["eval_views"] in found:
+            continue
+        if (method["name"], method["config_hash"], method["ablation"], report["setting"], report["train_views"],
+                report["seed"], report["profile"]["name"], dataset_id(report["dataset"]),
+                sorted(report["categories"])) == wanted:
+            found[report["eval_views"]] = path
+    return [found[q] for q in eval_views] if set(found) == set(eval_views) else None
 
 
 def _finished(fit_dir: Path, fit_info: dict) -> bool:

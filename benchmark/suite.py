@@ -248,13 +248,39 @@ def load_state(base: RunConfig) -> dict:
         raise ValueError(f"{path}: corrupted suite state ({error}); delete it to start the suite again") from error
 
 
+def reported_entries(entries: list[SuiteEntry], reports_dir: Path) -> dict[str, list[Path]]:
+    """Per entry key, the reports in ``reports_dir/runs`` that already hold the entry's results,
+    made by another command than the suite (:func:`benchmark.harness.reported_run`); entries
+    without them are left out."""
+    from benchmark.harness import complete_reports, reported_run
+
+    reports = list(complete_reports(Path(reports_dir) / "runs"))
+    found = {}
+    for entry in entries:
+        paths = reported_run(entry.config, reports) if reports else None
+        if paths:
+            found[entry.key] = paths
+    return found
+
+
 def run_suite(base: RunConfig, log: Callable[[str], None] = print, tables=None, views=None, methods=None
               ) -> list[tuple[SuiteEntry, str]]:
     """Run every unfinished entry (of ``tables`` / ``views`` / ``methods``, see
-    :func:`select_entries`) in order; returns (entry, "done" | "skipped" | error text)."""
+    :func:`select_entries`) in order; returns (entry, "done" | "skipped" | error text). An entry is
+    finished when the suite's state says so, or when ``base.reports_dir`` holds its reports
+    (:func:`reported_entries`; the state then records them)."""
     results = []
-    for entry in select_entries(plan_suite(base), tables, views, methods):
+    entries = select_entries(plan_suite(base), tables, views, methods)
+    state = load_state(base)
+    reported = reported_entries([e for e in entries if not e.done_in(state)], base.reports_dir)
+    for entry in entries:
         if entry.done_in(load_state(base)):
+            results.append((entry, "skipped"))
+            continue
+        if entry.key in reported:
+            names = ", ".join(p.name for p in reported[entry.key])
+            log(f"suite: {entry.describe()}: already reported ({names})")
+            _record_done(base, entry, f"{entry.describe()} (reported in {names})")
             results.append((entry, "skipped"))
             continue
         log(f"suite: {entry.describe()}")
@@ -263,14 +289,18 @@ def run_suite(base: RunConfig, log: Callable[[str], None] = print, tables=None, 
         except NotImplementedError as error:  # a method without that option (e.g. an ablation)
             results.append((entry, f"unavailable: {error}"))
             continue
-        # re-read before writing: another suite process (another --tables part) or an edit of the
-        # file since this one started is kept, not overwritten with this process's old copy
-        state = load_state(base)
-        state["done"][entry.key] = entry.describe()
-        path = _state_path(base)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-        tmp.write_text(json.dumps(state, indent=2) + "\n")
-        os.replace(tmp, path)
+        _record_done(base, entry, entry.describe())
         results.append((entry, "done"))
     return results
+
+
+def _record_done(base: RunConfig, entry: SuiteEntry, description: str) -> None:
+    # re-read before writing: another suite process (another --tables part) or an edit of the
+    # file since this one started is kept, not overwritten with this process's old copy
+    state = load_state(base)
+    state["done"][entry.key] = description
+    path = _state_path(base)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    tmp.write_text(json.dumps(state, indent=2) + "\n")
+    os.replace(tmp, path)

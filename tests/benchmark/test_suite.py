@@ -283,3 +283,39 @@ def test_a_folder_named_relative_or_absolute_is_one_plan_and_older_states_still_
     assert [status for _, status in run_suite(relative, log=lambda s: None, tables=("table3",))] == ["skipped"] * 2
     other = replace(relative, runs_dir="other-runs")  # other fits: another plan
     assert [status for _, status in run_suite(other, log=lambda s: None, tables=("table3",))] == ["done"] * 2
+
+
+def test_a_run_reported_by_another_command_counts_as_done_and_only_that_run(tmp_path, monkeypatch):
+    import json
+
+    from benchmark.harness import run_benchmark
+
+    # `benchmark run` of the mean-shape floor, canonical, seed 0: the plan's first entry
+    base = RunConfig(method="strobenet", profile="smoke", categories=("laptop",), data_cache=tmp_path / "cache",
+                     runs_dir=tmp_path / "runs", reports_dir=tmp_path / "reports")
+    run_benchmark(replace(base, method="mean-shape"), log=lambda s: None)
+    (report,) = (tmp_path / "reports" / "runs").glob("*.json")
+    dry = CliRunner().invoke(main, ["suite", "--profile", "smoke", "--category", "laptop", "--tables", "table1,table2",
+                                    "--views", "1", "--methods", "mean-shape", "--dry-run",
+                                    "--data-cache", str(tmp_path / "cache"), "--runs", str(tmp_path / "runs"),
+                                    "--reports", str(tmp_path / "reports")])
+    assert dry.exit_code == 0, dry.output
+    assert "[done] table1       mean-shape" in dry.output and "[todo] table2       mean-shape" in dry.output
+    ran = []
+    monkeypatch.setattr(suite_module, "run_benchmark", lambda config, log=print: ran.append(config))
+    logged = []
+    results = run_suite(base, log=logged.append, tables=("table1", "table2"), views=(1,), methods=("mean-shape",))
+    assert [(e.table, status) for e, status in results] == [("table1", "skipped"), ("table2", "done")]
+    assert [c.setting for c in ran] == ["input"] and any(report.name in line for line in logged)
+    state = json.loads((tmp_path / "reports" / "suite-smoke.json").read_text())
+    assert any(report.name in text for text in state["done"].values())  # the state now knows it too
+    # another seed, or the report's method config edited: not that result, so run
+    results = run_suite(replace(base, seed=1), log=lambda s: None, tables=("table1",), methods=("mean-shape",))
+    assert [status for _, status in results] == ["done"]
+    (tmp_path / "reports" / "suite-smoke.json").unlink()
+    data = json.loads(report.read_text())
+    data["method"]["config_hash"] = "0" * 16
+    report.write_text(json.dumps(data))
+    ran.clear()
+    results = run_suite(base, log=lambda s: None, tables=("table1",), methods=("mean-shape",))
+    assert [status for _, status in results] == ["done"] and len(ran) == 1
