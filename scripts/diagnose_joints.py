@@ -1,0 +1,92 @@
+"""Whether a StrobeNet's stage 1 sees each moving part and its joint state.
+
+    .venv/bin/python scripts/diagnose_joints.py --model eyeglasses --data data/benchmark/<cpu eyeglasses dataset>
+
+For evenly spaced test items of the category (2 views each, as the benchmark's Table 1), printed:
+how much of the image the object and each part cover (pixels at the model's input size), the
+predicted part masks' IoU per part, and per joint the mean joint-state error of the aggregated
+votes against a constant at the truth's mean (what a model that cannot see the joint does) with
+their correlation, and the error of the per-pixel votes on the moving part's pixels and on the
+rest of the object. A diagnostic behind the benchmark README's eyeglasses note, not a benchmark
+metric.
+"""
+
+from __future__ import annotations
+
+import math
+
+import click
+import numpy as np
+
+
+@click.command(context_settings={"help_option_names": ["-h", "--help"]})
+@click.option("--model", "model_path", required=True,
+              help="A strobenet run folder or model.pt, or a published model's name (models/index.toml).")
+@click.option("--data", required=True, type=click.Path(exists=True, file_okay=False), help="The dataset it was fitted on.")
+@click.option("--category", default=None, help="Default: the model's.")
+@click.option("--samples", default=40, show_default=True, type=click.IntRange(1))
+def main(model_path, data, category, samples):
+    from pathlib import Path
+
+    import torch
+
+    from datagen.reader import open_dataset
+    from strobenet.api import load_model
+    from strobenet.canonicalize import aggregate_votes
+    from strobenet.data import StrobeNetDataset
+    from strobenet.published import published_model
+
+    torch.set_num_threads(1)
+    model = load_model(model_path if Path(model_path).exists() else published_model(model_path))
+    model.eval()
+    spec = model.config.category
+    category = category or spec.name
+    items = StrobeNetDataset(open_dataset(data), category, "test", 2, model.config.image_size, occupancy_points=None,
+                             mode="stroboscope", seed=0, deterministic=True)
+    parts = len(spec.parts)
+    cover, part_iou = [], [[] for _ in range(parts)]
+    values, truths, pixel_errors = [], [], {j.name: ([], []) for j in spec.joints}
+    for index in sorted({int(i * items.num_items / samples) for i in range(samples)}):
+        item = items[index]
+        rgb = torch.from_numpy(item["rgb"])
+        with torch.no_grad():
+            out = model.lift(rgb[None]).reshape(rgb.shape[0])
+        truth_parts = torch.from_numpy(item["part_ids"]).long()  # (Q, H, W), 0 = background
+        predicted_parts = out.part_logits.argmax(1)
+        cover.append([float((truth_parts == p).float().mean()) for p in range(1, parts + 1)])
+        for p in range(1, parts + 1):
+            if (truth_parts == p).any():
+                both = ((predicted_parts == p) & (truth_parts == p)).sum()
+                part_iou[p - 1].append(float(both / ((predicted_parts == p) | (truth_parts == p)).sum()))
+        axis = torch.from_numpy(item["joint_axis"])  # (Q, J, 3)
+        value = torch.from_numpy(item["joint_value"])  # (Q, J) relative to canonical
+        foreground = (torch.sigmoid(out.mask_logit) > 0.5).float()
+        _, motion = aggregate_votes(out.pivot, out.motion, out.confidence, foreground)
+        values.append((motion * axis).sum(-1).numpy())  # each view's state along the true axis
+        truths.append(value.numpy())
+        for k, joint in enumerate(spec.joints):
+            error = ((out.motion[:, k] * axis[:, k, :, None, None]).sum(1) - value[:, k, None, None]).abs()
+            on_part = truth_parts == joint.child
+            pixel_errors[joint.name][0].append(float(error[on_part].mean()) if on_part.any() else math.nan)
+            pixel_errors[joint.name][1].append(float(error[(truth_parts > 0) & ~on_part].mean()))
+    share = np.mean(cover, axis=0)
+    height, width = model.config.image_size
+    click.echo(f"{category}: {len(cover)} items x 2 views at {width}x{height}; the object covers "
+               f"{100 * share.sum():.1f}% of the image")
+    for p, name in enumerate(spec.parts):
+        click.echo(f"  part {name}: {100 * share[p]:.2f}% of the image ({share[p] * width * height:.0f} px), "
+                   f"predicted part mask IoU {np.mean(part_iou[p]):.3f}")
+    values, truths = np.concatenate(values), np.concatenate(truths)
+    for k, joint in enumerate(spec.joints):
+        scale, unit = (180 / math.pi, "deg") if joint.type == "revolute" else (1.0, "NOCS")
+        error = np.abs(values[:, k] - truths[:, k]).mean() * scale
+        constant = np.abs(truths[:, k] - truths[:, k].mean()).mean() * scale
+        correlation = np.corrcoef(values[:, k], truths[:, k])[0, 1]
+        on_part, elsewhere = (np.nanmean(v) * scale for v in pixel_errors[joint.name])
+        click.echo(f"  joint {joint.name}: state error {error:.2f} {unit} (a constant at the truth's mean: "
+                   f"{constant:.2f}), correlation with the truth {correlation:.3f}; per-pixel votes "
+                   f"{on_part:.2f} {unit} on the moving part, {elsewhere:.2f} elsewhere on the object")
+
+
+if __name__ == "__main__":
+    main()
