@@ -1,0 +1,34 @@
+"""scripts/diagnose_joints.py: per-part pixel shares and mask IoUs, and each joint's state error
+beside a constant at the truth's mean; runs on a smoke model."""
+
+import math
+import re
+
+import numpy as np
+from click.testing import CliRunner
+
+from tests.script_loader import load_script
+
+
+def test_it_reports_parts_and_joints_and_the_constant_is_the_truths_spread(smoke_run, tiny_dataset):
+    from datagen.reader import open_dataset
+    from strobenet.api import load_model
+    from strobenet.data import StrobeNetDataset
+
+    result = CliRunner().invoke(load_script("diagnose_joints").main, ["--model", str(smoke_run), "--data",
+                                                                     str(tiny_dataset), "--samples", "3"])
+    assert result.exit_code == 0, result.output
+    covers = re.search(r"the object covers (\d+\.\d)% of the image", result.output)
+    parts = re.findall(r"part (\w+): (\d+\.\d\d)% of the image \(\d+ px\), predicted part mask IoU (\d\.\d{3})",
+                       result.output)
+    assert covers and [name for name, _, _ in parts] == ["base", "lid"]
+    assert abs(sum(float(share) for _, share, _ in parts) - float(covers.group(1))) < 0.1
+    assert all(0 <= float(iou) <= 1 for _, _, iou in parts)
+    (joint,) = re.findall(r"joint lid: state error (\d+\.\d\d) deg \(a constant at the truth's mean: (\d+\.\d\d)\)",
+                          result.output)
+    config = load_model(smoke_run).config
+    items = StrobeNetDataset(open_dataset(tiny_dataset), "laptop", "test", 2, config.image_size, occupancy_points=None,
+                             mode="stroboscope", seed=0, deterministic=True)
+    picked = sorted({int(i * items.num_items / 3) for i in range(3)})
+    truth = np.concatenate([items[i]["joint_value"][:, 0] for i in picked])
+    assert abs(float(joint[1]) - float(np.abs(truth - truth.mean()).mean()) * 180 / math.pi) < 0.006
