@@ -216,27 +216,22 @@ def test_entries_of_another_config_than_the_methods_current_one_are_marked_until
     assert "†" not in text and "| 1 | strobenet |" in text
 
 
-
-def test_settings_for_one_view_count_mark_only_the_entries_trained_on_that_count(tmp_path, monkeypatch):
-    import shutil
+def test_settings_for_one_view_count_mark_only_the_entries_trained_on_that_count(tmp_path, manifests_copy):
     from dataclasses import asdict
 
     from benchmark.leaderboard import current_configs, entry_from_report, mark_stale
     from benchmark.methods import get_method
     from benchmark.report import config_hash
-    from datagen.categories import manifests_dir
 
-    shutil.copytree(manifests_dir(), tmp_path / "manifests")
-    monkeypatch.setenv("STROBENET_MANIFESTS", str(tmp_path / "manifests"))
-    made = config_hash(asdict(get_method("strobenet")().make_config("cpu", views=2)))  # what the runs were made with
-    entries = [entry_from_report(make_report("strobenet", views, config_hash=made, run_id=f"s{views}", **extra),
-                                 tmp_path / f"s{views}.json", tmp_path)
-               for views, extra in ((1, {}), (2, {}), (4, {"train_views": 2}))]
+    made = {v: config_hash(asdict(get_method("strobenet")().make_config("cpu", views=v))) for v in (1, 2, 3)}
+    entries = [entry_from_report(make_report("strobenet", views, config_hash=made[train], run_id=f"s{views}",
+                                             train_views=train), tmp_path / f"s{views}.json", tmp_path)
+               for views, train in ((1, 1), (2, 2), (3, 3), (4, 2))]
     assert not any(e["stale"] for e in mark_stale(entries, current_configs(entries)))
-    profile = tmp_path / "manifests" / "profiles" / "strobenet" / "cpu.toml"
-    profile.write_text(profile.read_text() + "\n[by_views.1]\nbatch_size = 16\n")
+    profile = manifests_copy / "profiles" / "strobenet" / "cpu.toml"
+    profile.write_text(profile.read_text() + "\n[by_views.3]\nbatch_size = 12\n")
     stale = {e["run_id"]: e["stale"] for e in mark_stale(entries, current_configs(entries))}
-    assert stale == {"s1": True, "s2": False, "s4": False}  # the 2-view fit given 4 views is a 2-view config
+    assert stale == {"s1": False, "s2": False, "s3": True, "s4": False}  # s4: the 2-view fit given 4 views
 
 def test_a_rebuild_keeps_the_current_configs_run_even_when_an_older_config_ran_later(tmp_path, monkeypatch):
     import benchmark.leaderboard as leaderboard

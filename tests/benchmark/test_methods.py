@@ -369,19 +369,14 @@ def test_the_occnet_adapter_reports_its_fixed_view_count(monkeypatch, tmp_path):
 
 
 @pytest.mark.parametrize(("method", "package"), [("strobenet", "strobenet"), ("occnet-c", "occnet")])
-def test_a_package_config_holds_its_profile_so_an_edited_profile_is_another_fit(tmp_path, monkeypatch, method,
-                                                                                 package):
-    import shutil
+def test_a_package_config_holds_its_profile_so_an_edited_profile_is_another_fit(manifests_copy, method, package):
     from dataclasses import asdict
 
     from benchmark.report import config_hash
-    from datagen.categories import manifests_dir
 
-    shutil.copytree(manifests_dir(), tmp_path / "manifests")
-    monkeypatch.setenv("STROBENET_MANIFESTS", str(tmp_path / "manifests"))
     adapter = get_method(method)()
     before = adapter.make_config("smoke")
-    profile = tmp_path / "manifests" / "profiles" / package / "smoke.toml"
+    profile = manifests_copy / "profiles" / package / "smoke.toml"
     assert before.profile == "smoke" and before.settings and before.settings == adapter.make_config("smoke").settings
     profile.write_text(profile.read_text() + "\n# a comment changes nothing\n")
     assert config_hash(asdict(adapter.make_config("smoke"))) == config_hash(asdict(before))
@@ -392,25 +387,19 @@ def test_a_package_config_holds_its_profile_so_an_edited_profile_is_another_fit(
         adapter.make_config("huge")
 
 
-
 @pytest.mark.parametrize(("method", "package"), [("strobenet", "strobenet"), ("occnet-c", "occnet")])
-def test_settings_for_one_view_count_change_the_config_of_fits_on_that_count_only(tmp_path, monkeypatch, method,
-                                                                                  package):
-    import shutil
+def test_settings_for_one_view_count_change_the_config_of_fits_on_that_count_only(manifests_copy, method, package):
     from dataclasses import asdict
 
     from baselines.train import OccNetProfile
     from benchmark.report import config_hash
-    from datagen.categories import manifests_dir
     from strobenet.config import load_strobenet_profile
 
-    shutil.copytree(manifests_dir(), tmp_path / "manifests")
-    monkeypatch.setenv("STROBENET_MANIFESTS", str(tmp_path / "manifests"))
     adapter = get_method(method)()
     hashes = lambda: {v: config_hash(asdict(adapter.make_config("smoke", views=v))) for v in (None, 1, 2)}  # noqa: E731
     before = hashes()
     assert before[None] == before[1] == before[2]
-    profile = tmp_path / "manifests" / "profiles" / package / "smoke.toml"
+    profile = manifests_copy / "profiles" / package / "smoke.toml"
     profile.write_text(profile.read_text() + "\n[by_views.1]\nbatch_size = 3\n")
     after = hashes()
     assert after[2] == after[None] == before[2]  # fits on other counts keep their config, so their key

@@ -77,35 +77,22 @@ def test_resuming_with_other_operational_options_skips_finished_runs(tmp_path, m
     assert [status for _, status in results] == ["done", "done"]  # another seed is another result
 
 
-def test_an_edited_training_profile_redoes_that_methods_runs(tmp_path, monkeypatch):
-    import shutil
-
-    from datagen.categories import manifests_dir
-
-    shutil.copytree(manifests_dir(), tmp_path / "manifests")
-    monkeypatch.setenv("STROBENET_MANIFESTS", str(tmp_path / "manifests"))
+def test_an_edited_training_profile_redoes_that_methods_runs(tmp_path, manifests_copy, monkeypatch):
     monkeypatch.setattr(suite_module, "run_benchmark", lambda config, log=print: None)
     base = RunConfig(method="strobenet", profile="smoke", reports_dir=tmp_path)
     run_suite(base, log=lambda s: None, tables=("table1",), views=(1,))
-    profile = tmp_path / "manifests" / "profiles" / "occnet" / "smoke.toml"
+    profile = manifests_copy / "profiles" / "occnet" / "smoke.toml"
     profile.write_text("edited = true\n" + profile.read_text())
     results = run_suite(base, log=lambda s: None, tables=("table1",), views=(1,))
     assert [(e.config.method, status) for e, status in results] == [
         ("mean-shape", "skipped"), ("strobenet", "skipped"), ("occnet-c", "done")]
 
 
-
-def test_settings_for_one_view_count_redo_the_runs_trained_on_that_count_only(tmp_path, monkeypatch):
-    import shutil
-
-    from datagen.categories import manifests_dir
-
-    shutil.copytree(manifests_dir(), tmp_path / "manifests")
-    monkeypatch.setenv("STROBENET_MANIFESTS", str(tmp_path / "manifests"))
+def test_settings_for_one_view_count_redo_the_runs_trained_on_that_count_only(tmp_path, manifests_copy, monkeypatch):
     monkeypatch.setattr(suite_module, "run_benchmark", lambda config, log=print: None)
     base = RunConfig(method="strobenet", profile="smoke", reports_dir=tmp_path)
     run_suite(base, log=lambda s: None, tables=("table1",), views=(1, 2))
-    profile = tmp_path / "manifests" / "profiles" / "strobenet" / "smoke.toml"
+    profile = manifests_copy / "profiles" / "strobenet" / "smoke.toml"
     profile.write_text(profile.read_text() + "\n[by_views.1]\nbatch_size = 3\n")
     results = run_suite(base, log=lambda s: None, tables=("table1",), views=(1, 2))
     assert [(e.config.method, e.config.views, status) for e, status in results] == [

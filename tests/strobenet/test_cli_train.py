@@ -86,19 +86,14 @@ def test_set_overrides_profile_fields_and_records_them(tiny_dataset, tmp_path):
     assert bad.exit_code == 2 and "unknown field 'bogus'" in bad.output
 
 
-
-def test_a_fit_on_a_view_count_the_profile_sets_apart_trains_and_records_its_settings(tiny_dataset, tmp_path,
-                                                                                      monkeypatch):
+def test_a_fit_on_a_view_count_the_profile_sets_apart_trains_and_records_its_settings(manifests_copy, tiny_dataset,
+                                                                                      tmp_path):
     """``[by_views.1]`` in the profile: a 1-view fit trains with those settings and records them,
     so only the 1-view settings stand for it (``check_trained_as``); a 2-view fit is unchanged."""
-    import shutil
-
-    from datagen.categories import load_profile, manifests_dir
+    from datagen.categories import load_profile
     from strobenet.api import check_trained_as
 
-    shutil.copytree(manifests_dir(), tmp_path / "manifests")
-    monkeypatch.setenv("STROBENET_MANIFESTS", str(tmp_path / "manifests"))
-    profile = tmp_path / "manifests" / "profiles" / "strobenet" / "smoke.toml"
+    profile = manifests_copy / "profiles" / "strobenet" / "smoke.toml"
     profile.write_text(profile.read_text() + "\n[by_views.1]\nbatch_size = 3\nstage1_steps = 2\nend_to_end_steps = 1\n")
     assert load_strobenet_profile("smoke", 2) == load_strobenet_profile("smoke")
     result = CliRunner().invoke(main, ["train", "--data", str(tiny_dataset), "--category", "laptop", "--views", "1",
