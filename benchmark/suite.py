@@ -76,7 +76,8 @@ class SuiteEntry:
     def done_in(self, state: dict) -> bool:
         return any(key in state["done"] for key in self.keys)
 
-    def _train_views(self) -> int | None:
+    @property
+    def train_views(self) -> int | None:
         """The views the entry's fit trains on (None: a method without images)."""
         return self.config.views if get_method(self.config.method).uses_images else None
 
@@ -91,7 +92,7 @@ class SuiteEntry:
                     fields[name] = str(Path(fields[name]).resolve())
         method = get_method(self.config.method)()
         fields["method_config"] = asdict(method.make_config(self.config.profile, self.config.method_options,
-                                                             self._train_views()))
+                                                            self.train_views))
         text = json.dumps(fields, sort_keys=True, default=str)
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
@@ -197,7 +198,7 @@ def _fit_key(entry: SuiteEntry, processes: int) -> tuple:
 
     c = entry.config
     method = get_method(c.method)()
-    identity = method.fit_identity(method.make_config(c.profile, c.method_options, entry._train_views()))
+    identity = method.fit_identity(method.make_config(c.profile, c.method_options, entry.train_views))
     return c.method, config_hash(identity), c.views, c.ablation, processes
 
 
