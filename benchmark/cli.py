@@ -531,16 +531,13 @@ def suite(profile, category, data, eval_data, seeds, reports, runs, data_cache, 
       benchmark suite --profile cpu --category laptop --views 2 --seed 0,1,2   # three fit seeds
       benchmark suite --profile cpu --category laptop --eval-data data/real-laptops   # the same fits, on real assets
     """
-    from benchmark.harness import RunConfig
+    from benchmark.harness import RunConfig, complete_reports
     from benchmark.suite import (
         estimate_minutes,
         fits_to_make,
-        load_state,
         measured_timings,
-        plan_suite,
-        reported_entries,
+        plan_status,
         run_suite,
-        select_entries,
     )
     from datagen.cli_common import user_errors
 
@@ -553,25 +550,23 @@ def suite(profile, category, data, eval_data, seeds, reports, runs, data_cache, 
     # each seed is its own plan (seed is part of every entry's key); with one, lines stay as they were
     label = (lambda base: f"seed {base.seed}  ") if len(seeds) > 1 else (lambda base: "")
     if dry_run:
-        state = user_errors(load_state)(bases[0])
+        read = list(complete_reports(Path(reports) / "runs"))  # once, for every seed and the timings
         todo, to_fit, total = [], {}, 0
         for base in bases:
-            entries = user_errors(select_entries)(plan_suite(base), table_names, views_filter, method_names)
-            reported = user_errors(reported_entries)([e for e in entries if not e.done_in(state)], reports)
-            done = [entry.done_in(state) or entry.key in reported for entry in entries]
-            pending = [e for e, finished in zip(entries, done, strict=True) if not finished]
+            planned = user_errors(plan_status)(base, table_names, views_filter, method_names, read)
+            pending = [p.entry for p in planned if not p.done]
             to_fit.update(user_errors(fits_to_make)(pending))
-            for entry, finished in zip(entries, done, strict=True):
-                if finished:
-                    click.echo(f"[done] {label(base)}{entry.describe()}")
+            for p in planned:
+                if p.done:
+                    click.echo(f"[done] {label(base)}{p.entry.describe()}")
                 else:
-                    fit = ("fits: to make" if to_fit[entry.key] else "fits: finished, reused") if entry.fits else \
-                        "fits: an earlier entry's"
-                    click.echo(f"[todo] {label(base)}{entry.describe()}  ({fit})")
+                    fit = ("fits: to make" if to_fit[p.entry.key] else "fits: finished, reused") \
+                        if p.entry.fits else "fits: an earlier entry's"
+                    click.echo(f"[todo] {label(base)}{p.entry.describe()}  ({fit})")
             todo += pending
-            total += len(entries)
+            total += len(planned)
         n = len(categories) if categories else 3
-        timings = measured_timings(runs, reports, profile)
+        timings = measured_timings(runs, reports, profile, read)
         minutes = estimate_minutes(todo, profile, n, train_processes, to_fit, timings)
         used = timings.used
         basis = f"{used['measured']} of the {used['measured'] + used['default']} fits to make timed by the same " \

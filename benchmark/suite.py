@@ -170,9 +170,11 @@ class Timings:
         return statistics.median(self.evals[key]) if self.evals.get(key) else None
 
 
-def measured_timings(runs_dir: Path, reports_dir: Path, profile: str) -> Timings:
+def measured_timings(runs_dir: Path, reports_dir: Path, profile: str,
+                     reports: list[tuple[Path, dict]] | None = None) -> Timings:
     """The fit and evaluation times of ``profile`` recorded in ``runs_dir`` (``fit.json`` of every
-    fit trained here; imported models, which record none, are left out) and ``reports_dir/runs``."""
+    fit trained here; imported models, which record none, are left out) and ``reports_dir/runs``
+    (or ``reports``, that folder's :func:`~benchmark.harness.complete_reports` when already read)."""
     from benchmark.harness import FIT_RECORD, complete_reports
 
     timings = Timings()
@@ -186,7 +188,7 @@ def measured_timings(runs_dir: Path, reports_dir: Path, profile: str) -> Timings
             timings.fits.setdefault(key, []).append(float(record["train_wall_s"]) / 60)
         except (OSError, ValueError, KeyError, TypeError):
             continue  # a fit being written, or of an older format: no measurement
-    for _, report in complete_reports(Path(reports_dir) / "runs"):
+    for _, report in complete_reports(Path(reports_dir) / "runs") if reports is None else reports:
         if report["profile"]["name"] == profile and report["samples"]:
             key = (report["method"]["name"], report["setting"])
             timings.evals.setdefault(key, []).append(report["wall_time_s"]["eval"] / 60)
@@ -249,13 +251,16 @@ def load_state(base: RunConfig) -> dict:
         raise ValueError(f"{path}: corrupted suite state ({error}); delete it to start the suite again") from error
 
 
-def reported_entries(entries: list[SuiteEntry], reports_dir: Path) -> dict[str, list[Path]]:
-    """Per entry key, the reports in ``reports_dir/runs`` that already hold the entry's results,
+def reported_entries(entries: list[SuiteEntry], reports_dir: Path,
+                     reports: list[tuple[Path, dict]] | None = None) -> dict[str, list[Path]]:
+    """Per entry key, the reports in ``reports_dir/runs`` (or ``reports``, that folder's
+    :func:`~benchmark.harness.complete_reports` when already read) that hold the entry's results,
     made by another command than the suite (:func:`benchmark.harness.reported_run`); entries
     without them are left out."""
     from benchmark.harness import complete_reports, reported_run
 
-    reports = list(complete_reports(Path(reports_dir) / "runs"))
+    if reports is None:
+        reports = list(complete_reports(Path(reports_dir) / "runs"))
     found = {}
     for entry in entries:
         paths = reported_run(entry.config, reports) if reports else None
@@ -264,22 +269,43 @@ def reported_entries(entries: list[SuiteEntry], reports_dir: Path) -> dict[str, 
     return found
 
 
-def run_suite(base: RunConfig, log: Callable[[str], None] = print, tables=None, views=None, methods=None
-              ) -> list[tuple[SuiteEntry, str]]:
-    """Run every unfinished entry (of ``tables`` / ``views`` / ``methods``, see
-    :func:`select_entries`) in order; returns (entry, "done" | "skipped" | error text). An entry is
-    finished when the suite's state says so, or when ``base.reports_dir`` holds its reports
-    (:func:`reported_entries`; the state then records them)."""
-    results = []
+@dataclass(frozen=True)
+class PlannedEntry:
+    """An entry of the suite's plan and where it stands: ``recorded`` when the suite's state marks
+    it done, ``reported`` the reports of it that another command made (:func:`reported_entries`)."""
+    entry: SuiteEntry
+    recorded: bool = False
+    reported: tuple[Path, ...] = ()
+
+    @property
+    def done(self) -> bool:
+        return self.recorded or bool(self.reported)
+
+
+def plan_status(base: RunConfig, tables=None, views=None, methods=None,
+                reports: list[tuple[Path, dict]] | None = None) -> list[PlannedEntry]:
+    """The entries of ``base``'s suite (of ``tables`` / ``views`` / ``methods``, see
+    :func:`select_entries`), in order, each with whether it is finished; ``reports`` as in
+    :func:`reported_entries`. The one place that decides what is left, for the run and its dry run."""
     entries = select_entries(plan_suite(base), tables, views, methods)
     state = load_state(base)
-    reported = reported_entries([e for e in entries if not e.done_in(state)], base.reports_dir)
-    for entry in entries:
-        if entry.done_in(load_state(base)):
+    reported = reported_entries([e for e in entries if not e.done_in(state)], base.reports_dir, reports)
+    return [PlannedEntry(e, e.done_in(state), tuple(reported.get(e.key, ()))) for e in entries]
+
+
+def run_suite(base: RunConfig, log: Callable[[str], None] = print, tables=None, views=None, methods=None
+              ) -> list[tuple[SuiteEntry, str]]:
+    """Run every unfinished entry of :func:`plan_status` in order; returns (entry, "done" |
+    "skipped" | error text). An entry is finished when the suite's state says so, or when
+    ``base.reports_dir`` holds its reports (the state then records them)."""
+    results = []
+    for planned in plan_status(base, tables, views, methods):
+        entry = planned.entry
+        if entry.done_in(load_state(base)):  # re-read: another suite process may have run it since
             results.append((entry, "skipped"))
             continue
-        if entry.key in reported:
-            names = ", ".join(p.name for p in reported[entry.key])
+        if planned.reported:
+            names = ", ".join(p.name for p in planned.reported)
             log(f"suite: {entry.describe()}: already reported ({names})")
             _record_done(base, entry, f"{entry.describe()} (reported in {names})")
             results.append((entry, "skipped"))

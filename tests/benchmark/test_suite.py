@@ -6,7 +6,7 @@ from click.testing import CliRunner
 from benchmark import suite as suite_module
 from benchmark.cli import main
 from benchmark.harness import RunConfig
-from benchmark.suite import plan_suite, run_suite, select_entries
+from benchmark.suite import plan_status, plan_suite, run_suite, select_entries
 
 
 def test_plan_covers_the_papers_tables():
@@ -288,11 +288,16 @@ def test_a_run_reported_by_another_command_counts_as_done_and_only_that_run(tmp_
                                     "--reports", str(tmp_path / "reports")])
     assert dry.exit_code == 0, dry.output
     assert "[done] table1       mean-shape" in dry.output and "[todo] table2       mean-shape" in dry.output
+    selection = {"tables": ("table1", "table2"), "views": (1,), "methods": ("mean-shape",)}
+    planned = plan_status(base, **selection)
+    assert [(p.entry.table, p.recorded, p.reported, p.done) for p in planned] == [
+        ("table1", False, (report,), True), ("table2", False, (), False)]
     ran = []
     monkeypatch.setattr(suite_module, "run_benchmark", lambda config, log=print: ran.append(config))
     logged = []
-    results = run_suite(base, log=logged.append, tables=("table1", "table2"), views=(1,), methods=("mean-shape",))
+    results = run_suite(base, log=logged.append, **selection)
     assert [(e.table, status) for e, status in results] == [("table1", "skipped"), ("table2", "done")]
+    assert [(p.recorded, p.done) for p in plan_status(base, **selection)] == [(True, True), (True, True)]
     assert [c.setting for c in ran] == ["input"] and any(report.name in line for line in logged)
     state = json.loads((tmp_path / "reports" / "suite-smoke.json").read_text())
     assert any(report.name in text for text in state["done"].values())  # the state now knows it too
