@@ -195,7 +195,9 @@ class StrobeNetAdapter(PackageAdapter):
     def import_fit(self, source: Path, train_data: TrainData, config: AdapterConfig, out_dir: Path) -> dict:
         """A ``model.pt`` of ``strobenet train`` (e.g. a published one, ``models/laptop``) as the fit:
         its training record (``run``) must be this fit's (``strobenet.api.check_trained_as``), the
-        profile's after-fit settings aside; copied to where :meth:`fit` writes its model."""
+        profile's after-fit settings aside; copied to where :meth:`fit` writes its model, with the
+        stages' ``losses.csv`` when it lies in its run folder (a published model has none), so
+        the leaderboard page draws its training curves as for a fit made here."""
         model = self.entry("strobenet.api", "load_model")(source)
         self.entry("strobenet.api", "check_trained_as")(
             model, source, profile=config.profile, settings=config.settings, category=train_data.category,
@@ -206,6 +208,10 @@ class StrobeNetAdapter(PackageAdapter):
         partial = target.with_name(f".{target.name}.tmp-{os.getpid()}")
         shutil.copyfile(source, partial)
         os.replace(partial, target)
+        for losses in sorted(Path(source).parent.glob("*/losses.csv")):  # stage1/, end_to_end/, union/
+            copy = target.parent / losses.parent.name / losses.name
+            copy.parent.mkdir(exist_ok=True)
+            shutil.copyfile(losses, copy)
         self.load(train_data, config, out_dir)
         return {"sha256": sha256_of(target)}
 

@@ -340,6 +340,7 @@ def test_a_trained_model_stands_for_its_fit_and_one_trained_otherwise_is_refused
     another seed or view count is refused naming the field, leaving no folder behind."""
     import shutil
 
+    from benchmark.curves import read_stages
     from datagen.verify import sha256_of
 
     why = _real_package_ready("strobenet")
@@ -348,8 +349,8 @@ def test_a_trained_model_stands_for_its_fit_and_one_trained_otherwise_is_refused
     run = dict(method="strobenet", views=1, categories=("laptop",), method_options={})
     ((_, _, fitted),) = run_benchmark(config(tmp_path, rendered_data, **run), log=lambda s: None).reports
     (model,) = (tmp_path / "runs" / "strobenet" / "laptop").glob("*/model/model.pt")
-    trained = tmp_path / "trained.pt"
-    shutil.copyfile(model, trained)
+    shutil.copytree(model.parent, tmp_path / "trained")  # a `strobenet train` run folder, stage logs too
+    trained = tmp_path / "trained" / "model.pt"
 
     fresh = dict(run, runs_dir=tmp_path / "fresh-runs", reports_dir=tmp_path / "fresh-reports")
     lines = []
@@ -363,6 +364,9 @@ def test_a_trained_model_stands_for_its_fit_and_one_trained_otherwise_is_refused
     assert imported["train_reused"] is True and imported["wall_time_s"]["train"] == 0.0
     assert [(s["iou"], s["cd"]) for s in imported["samples"]] == [(s["iou"], s["cd"]) for s in fitted["samples"]]
     assert imported["method"]["fitted"] == fitted["method"]["fitted"]
+    (stored,) = (tmp_path / "fresh-runs" / "strobenet" / "laptop").iterdir()
+    assert [name for name, _ in read_stages(stored)] == ["model/stage1", "model/end_to_end"]  # smoke: no union
+    assert read_stages(stored) == read_stages(model.parents[1])  # its training curves came with it
 
     for model_option in (trained, None):  # the same model again, and no model: both reuse the stored fit
         lines = []
