@@ -39,10 +39,14 @@ def test_it_counts_each_parts_pixels_and_the_views_cut_by_the_frame(tmp_path):
     assert abs(train["border"] - 2 / views) < 1e-9  # one view of each of the two instances
     test = module.coverage(open_dataset(root), "laptop", "test")
     assert test["border"] == 0 and test["object_px"] == 16
+    # the object's box: rows 2-7, columns 3-9 (6 x 7 px); +10% each side 7.2 x 8.4; at 12:16, 7.2 x 9.6
+    assert np.allclose(test["crop_gain"], 12 * 16 / (7.2 * 9.6))
+    assert module.crop_gain(np.ones((12, 16), bool)) == 1.0  # nothing to gain from a crop of the whole image
     result = CliRunner().invoke(module.main, [str(root), "--split", "test"])
     assert result.exit_code == 0, result.output
     assert "laptop test: 6 views at 16x12; object 16.0 px (8.33% of the image); parts (px) base 12.0 (median 12), " \
-           "lid 4.0 (median 4); touching the border in 0.0% of the views" in result.output
+           "lid 4.0 (median 4); touching the border in 0.0% of the views; cropped to its box: 2.8x larger (median; " \
+           "10-90%: 2.8-2.8x)" in result.output
     assert "train" not in result.output
     wrong = CliRunner().invoke(module.main, [str(root), "--category", "oven"])
     assert wrong.exit_code == 2 and "has no category 'oven'" in wrong.output
