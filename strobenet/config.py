@@ -162,6 +162,11 @@ class StrobeNetConfig:
     w_consistency: float = 1.0
     """Pairwise joint consistency between views (0 = the paper's "without consistency" ablation)."""
     w_part: float = 1.0
+    part_pixels: str = "image"
+    """Pixels the part cross-entropy (L6) is taken over: image (every pixel, the background one of
+    P + 1 classes) | object (the true object's pixels, among its P parts only: the choice that
+    canonicalisation makes, and one where a thin part is not outweighed by the background: an
+    eyeglasses temple is 0.2% of the image but 7% of the object, ``scripts/part_coverage.py``)."""
     w_canonical: float = 1.0
     w_occupancy: float = 0.1
     """Occupancy BCE weight (the official code's 0.1), applied to the canonical and the posed term."""
@@ -194,6 +199,8 @@ class StrobeNetConfig:
                              f"{len(self.ifnet_widths)} IF-Net scales")
         if self.union_occupancy not in ("binary", "support"):
             raise ValueError(f"Unknown union_occupancy {self.union_occupancy!r}. Valid values are: binary, support")
+        if self.part_pixels not in ("image", "object"):
+            raise ValueError(f"Unknown part_pixels {self.part_pixels!r}. Valid values are: image, object")
         if self.grid_volume not in ("posed",):
             raise ValueError(f"Unknown grid_volume {self.grid_volume!r}. Valid values are: posed")
         if not 0.0 < self.mask_threshold < 1.0 or not 0.0 < self.mesh_threshold < 1.0:

@@ -165,7 +165,7 @@ class StrobeNet(nn.Module):
         losses = {
             "nocs": L.nocs_loss(out.nocs, batch["nocs"], fg),
             "mask": L.mask_loss(out.mask_logit, fg),
-            "part": L.part_loss(out.part_logits, batch["part_ids"]),
+            "part": L.part_loss(out.part_logits, batch["part_ids"], c.part_pixels),
             "pivot": L.vote_loss(out.pivot, batch["joint_pivot"], fg),
             "motion": L.vote_loss(out.motion, gt_motion, fg),
         }

@@ -1,3 +1,5 @@
+import math
+
 import torch
 
 from strobenet import losses as L
@@ -36,3 +38,18 @@ def test_part_and_occupancy_losses_are_cross_entropies():
     ids = torch.zeros(1, 1, 2, 2, dtype=torch.long)
     assert torch.isclose(L.part_loss(logits, ids), torch.log(torch.tensor(3.0)))
     assert torch.isclose(L.occupancy_loss(torch.zeros(1, 4), torch.ones(1, 4)), torch.log(torch.tensor(2.0)))
+
+
+def test_the_part_loss_over_the_object_ignores_the_background_and_its_class():
+    # P = 2 parts: logits (background, part 1, part 2) per pixel; one background pixel, three object ones
+    ids = torch.tensor([[[[0, 1], [2, 2]]]])
+    logits = torch.zeros(1, 1, 3, 2, 2)
+    logits[0, 0, 0] = 50.0  # the background class wins everywhere: "image" pays for it on the object pixels
+    logits[0, 0, 1, 0, 1] = math.log(3.0)  # part 1's pixel: softmax over the 2 parts gives it 3/4
+    assert L.part_loss(logits, ids, "image") > 30
+    expected = (-math.log(3 / 4) + 2 * math.log(2.0)) / 3  # part 2's pixels: 1/2 each
+    assert torch.isclose(L.part_loss(logits, ids, "object"), torch.tensor(expected))
+    logits[0, 0, 1:, 0, 0] = torch.tensor([-20.0, 20.0])  # the background pixel: anything, it does not count
+    assert torch.isclose(L.part_loss(logits, ids, "object"), torch.tensor(expected))
+    assert L.part_loss(logits, torch.zeros_like(ids), "object") == 0  # no object pixel: nothing to learn
+

@@ -1,6 +1,7 @@
 import pytest
 import torch
 
+from strobenet import losses as L
 from strobenet.data import StrobeNetDataset
 from strobenet.model import StrobeNet
 from tests.strobenet.conftest import tiny_config
@@ -105,6 +106,10 @@ def test_ablations_change_the_loss_and_the_grid(laptop_spec, batch):
     no_consistency = StrobeNet(tiny_config(laptop_spec, w_consistency=0.0))
     a, b = full(batch), no_consistency(batch)
     assert torch.isclose(a["loss"] - b["loss"], a["consistency"], atol=1e-5)
+    torch.manual_seed(0)
+    on_object = StrobeNet(tiny_config(laptop_spec, part_pixels="object"))(batch)  # the same weights as `full`
+    expected = L.part_loss(full.lift(batch["rgb"]).part_logits, batch["part_ids"], "object")
+    assert torch.isclose(on_object["part"], expected) and not torch.isclose(on_object["part"], a["part"])
 
 
 @pytest.fixture(scope="module")
