@@ -4,7 +4,8 @@
 
 For evenly spaced test items of the category (2 views each, as the benchmark's Table 1), printed:
 how much of the image the object and each part cover (pixels at the model's input size), the
-predicted part masks' IoU per part, and per joint the mean joint-state error of the aggregated
+predicted part masks' IoU per part (the argmax over background and parts; and on the object's
+true pixels among its parts only, the choice canonicalisation makes), and per joint the mean joint-state error of the aggregated
 votes against a constant at the truth's mean (what a model that cannot see the joint does) with
 their correlation, and the error of the per-pixel votes on the moving part's pixels and on the
 rest of the object. A diagnostic behind the benchmark README's eyeglasses note, not a benchmark
@@ -44,7 +45,7 @@ def main(model_path, data, category, samples):
     items = StrobeNetDataset(open_dataset(data), category, "test", 2, model.config.image_size, occupancy_points=None,
                              mode="stroboscope", seed=0, deterministic=True)
     parts = len(spec.parts)
-    cover, part_iou = [], [[] for _ in range(parts)]
+    cover, part_iou, object_iou = [], [[] for _ in range(parts)], [[] for _ in range(parts)]
     values, truths, pixel_errors = [], [], {j.name: ([], []) for j in spec.joints}
     for index in sorted({int(i * items.num_items / samples) for i in range(samples)}):
         item = items[index]
@@ -53,11 +54,13 @@ def main(model_path, data, category, samples):
             out = model.lift(rgb[None]).reshape(rgb.shape[0])
         truth_parts = torch.from_numpy(item["part_ids"]).long()  # (Q, H, W), 0 = background
         predicted_parts = out.part_logits.argmax(1)
+        on_object = torch.where(truth_parts > 0, out.part_logits[:, 1:].argmax(1) + 1, 0)
         cover.append([float((truth_parts == p).float().mean()) for p in range(1, parts + 1)])
         for p in range(1, parts + 1):
             if (truth_parts == p).any():
-                both = ((predicted_parts == p) & (truth_parts == p)).sum()
-                part_iou[p - 1].append(float(both / ((predicted_parts == p) | (truth_parts == p)).sum()))
+                for ious, predicted in ((part_iou, predicted_parts), (object_iou, on_object)):
+                    both = ((predicted == p) & (truth_parts == p)).sum()
+                    ious[p - 1].append(float(both / ((predicted == p) | (truth_parts == p)).sum()))
         axis = torch.from_numpy(item["joint_axis"])  # (Q, J, 3)
         value = torch.from_numpy(item["joint_value"])  # (Q, J) relative to canonical
         foreground = (torch.sigmoid(out.mask_logit) > 0.5).float()
@@ -75,7 +78,8 @@ def main(model_path, data, category, samples):
                f"{100 * share.sum():.1f}% of the image")
     for p, name in enumerate(spec.parts):
         click.echo(f"  part {name}: {100 * share[p]:.2f}% of the image ({share[p] * width * height:.0f} px), "
-                   f"predicted part mask IoU {np.mean(part_iou[p]):.3f}")
+                   f"predicted part mask IoU {np.mean(part_iou[p]):.3f} ({np.mean(object_iou[p]):.3f} on the "
+                   "object's pixels among its parts)")
     values, truths = np.concatenate(values), np.concatenate(truths)
     for k, joint in enumerate(spec.joints):
         scale, unit = (180 / math.pi, "deg") if joint.type == "revolute" else (1.0, "NOCS")

@@ -102,6 +102,10 @@ class CategorySpec:
                    box(data["posed_volume"]))
 
 
+#: Values of :attr:`StrobeNetConfig.part_pixels`.
+PART_PIXELS = ("image", "object", "both")
+
+
 @dataclass(frozen=True)
 class StrobeNetConfig:
     """Sizes, thresholds, loss weights and ablation switches of StrobeNet (``shared/METHOD.md``).
@@ -166,7 +170,10 @@ class StrobeNetConfig:
     """Pixels the part cross-entropy (L6) is taken over: image (every pixel, the background one of
     P + 1 classes) | object (the true object's pixels, among its P parts only: the choice that
     canonicalisation makes, and one where a thin part is not outweighed by the background: an
-    eyeglasses temple is 0.2% of the image but 7% of the object, ``scripts/part_coverage.py``)."""
+    eyeglasses temple is 0.2% of the image but 7% of the object, ``scripts/part_coverage.py``) |
+    both (the sum of the two). Measured on eyeglasses (benchmark README): "object" alone also
+    takes away what the background class teaches the shared trunk, and the mask head found no
+    foreground after 1200 steps."""
     w_canonical: float = 1.0
     w_occupancy: float = 0.1
     """Occupancy BCE weight (the official code's 0.1), applied to the canonical and the posed term."""
@@ -199,8 +206,8 @@ class StrobeNetConfig:
                              f"{len(self.ifnet_widths)} IF-Net scales")
         if self.union_occupancy not in ("binary", "support"):
             raise ValueError(f"Unknown union_occupancy {self.union_occupancy!r}. Valid values are: binary, support")
-        if self.part_pixels not in ("image", "object"):
-            raise ValueError(f"Unknown part_pixels {self.part_pixels!r}. Valid values are: image, object")
+        if self.part_pixels not in PART_PIXELS:
+            raise ValueError(f"Unknown part_pixels {self.part_pixels!r}. Valid values are: {', '.join(PART_PIXELS)}")
         if self.grid_volume not in ("posed",):
             raise ValueError(f"Unknown grid_volume {self.grid_volume!r}. Valid values are: posed")
         if not 0.0 < self.mask_threshold < 1.0 or not 0.0 < self.mesh_threshold < 1.0:

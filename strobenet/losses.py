@@ -68,14 +68,15 @@ def consistency_loss(pivot: torch.Tensor, motion: torch.Tensor, pose_index: torc
 
 def part_loss(logits: torch.Tensor, part_ids: torch.Tensor, pixels: str = "image") -> torch.Tensor:
     """L6: cross-entropy of part logits (B, Q, P + 1, H, W) against ids (B, Q, H, W, 0 = background)
-    over every pixel (``pixels="image"``), or over the object's pixels among its P parts only
-    (``"object"``; 0 when no pixel is the object's)."""
+    over every pixel (``pixels="image"``), over the object's pixels among its P parts only
+    (``"object"``; 0 when no pixel is the object's), or the sum of the two (``"both"``)."""
     logits, ids = logits.flatten(0, 1), part_ids.flatten(0, 1).long()
-    if pixels == "image":
-        return F.cross_entropy(logits, ids)
-    inside = ids > 0
-    per_pixel = F.cross_entropy(logits[:, 1:], (ids - 1).clamp_min(0), reduction="none")
-    return (per_pixel * inside).sum() / inside.sum().clamp_min(1)
+    total = F.cross_entropy(logits, ids) if pixels in ("image", "both") else logits.new_zeros(())
+    if pixels in ("object", "both"):
+        inside = ids > 0
+        per_pixel = F.cross_entropy(logits[:, 1:], (ids - 1).clamp_min(0), reduction="none")
+        total = total + (per_pixel * inside).sum() / inside.sum().clamp_min(1)
+    return total
 
 
 def canonical_loss(points: torch.Tensor, naocs: torch.Tensor, fg: torch.Tensor) -> torch.Tensor:

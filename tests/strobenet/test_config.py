@@ -35,7 +35,7 @@ def test_config_and_profile_errors(laptop_spec):
         StrobeNetConfig(laptop_spec, mesh_part_thresholds=(0.4,))
     with pytest.raises(ValueError, match="mesh_part_thresholds"):
         StrobeNetConfig(laptop_spec, mesh_part_thresholds=(0.4, 1.0))
-    with pytest.raises(ValueError, match="Unknown part_pixels 'parts'. Valid values are: image, object"):
+    with pytest.raises(ValueError, match="Unknown part_pixels 'parts'. Valid values are: image, object, both"):
         StrobeNetConfig(laptop_spec, part_pixels="parts")
     config = StrobeNetConfig(laptop_spec, mesh_part_thresholds=(0.4, 0.35))
     assert StrobeNetConfig.from_dict(config.to_dict()) == config  # saved and loaded with the model

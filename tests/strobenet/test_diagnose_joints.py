@@ -19,11 +19,11 @@ def test_it_reports_parts_and_joints_and_the_constant_is_the_truths_spread(smoke
                                                                      str(tiny_dataset), "--samples", "3"])
     assert result.exit_code == 0, result.output
     covers = re.search(r"the object covers (\d+\.\d)% of the image", result.output)
-    parts = re.findall(r"part (\w+): (\d+\.\d\d)% of the image \(\d+ px\), predicted part mask IoU (\d\.\d{3})",
-                       result.output)
-    assert covers and [name for name, _, _ in parts] == ["base", "lid"]
-    assert abs(sum(float(share) for _, share, _ in parts) - float(covers.group(1))) < 0.1
-    assert all(0 <= float(iou) <= 1 for _, _, iou in parts)
+    parts = re.findall(r"part (\w+): (\d+\.\d\d)% of the image \(\d+ px\), predicted part mask IoU (\d\.\d{3}) "
+                       r"\((\d\.\d{3}) on the object's pixels among its parts\)", result.output)
+    assert covers and [name for name, *_ in parts] == ["base", "lid"]
+    assert abs(sum(float(share) for _, share, *_ in parts) - float(covers.group(1))) < 0.1
+    assert all(0 <= float(iou) <= 1 and 0 <= float(on_object) <= 1 for _, _, iou, on_object in parts)
     (joint,) = re.findall(r"joint lid: state error (\d+\.\d\d) deg \(a constant at the truth's mean: (\d+\.\d\d)\)",
                           result.output)
     config = load_model(smoke_run).config

@@ -52,4 +52,6 @@ def test_the_part_loss_over_the_object_ignores_the_background_and_its_class():
     logits[0, 0, 1:, 0, 0] = torch.tensor([-20.0, 20.0])  # the background pixel: anything, it does not count
     assert torch.isclose(L.part_loss(logits, ids, "object"), torch.tensor(expected))
     assert L.part_loss(logits, torch.zeros_like(ids), "object") == 0  # no object pixel: nothing to learn
+    both = L.part_loss(logits, ids, "both")
+    assert torch.isclose(both, L.part_loss(logits, ids, "image") + L.part_loss(logits, ids, "object"))
 
