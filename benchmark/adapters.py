@@ -208,10 +208,13 @@ class StrobeNetAdapter(PackageAdapter):
         partial = target.with_name(f".{target.name}.tmp-{os.getpid()}")
         shutil.copyfile(source, partial)
         os.replace(partial, target)
-        for losses in sorted(Path(source).parent.glob("*/losses.csv")):  # stage1/, end_to_end/, union/
-            copy = target.parent / losses.parent.name / losses.name
-            copy.parent.mkdir(exist_ok=True)
-            shutil.copyfile(losses, copy)
+        from benchmark.curves import STAGE_ORDER
+
+        for stage in STAGE_ORDER:  # `strobenet train` writes stage1/, end_to_end/, union/ beside model.pt
+            losses = Path(source).parent / stage / "losses.csv"
+            if losses.is_file():
+                (target.parent / stage).mkdir(exist_ok=True)
+                shutil.copyfile(losses, target.parent / stage / losses.name)
         self.load(train_data, config, out_dir)
         return {"sha256": sha256_of(target)}
 
