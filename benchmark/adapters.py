@@ -44,6 +44,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from benchmark.curves import STAGE_ORDER
 from benchmark.methods import (
     Method,
     MethodUnavailableError,
@@ -208,8 +209,6 @@ class StrobeNetAdapter(PackageAdapter):
         partial = target.with_name(f".{target.name}.tmp-{os.getpid()}")
         shutil.copyfile(source, partial)
         os.replace(partial, target)
-        from benchmark.curves import STAGE_ORDER
-
         for stage in STAGE_ORDER:  # `strobenet train` writes stage1/, end_to_end/, union/ beside model.pt
             losses = Path(source).parent / stage / "losses.csv"
             if losses.is_file():

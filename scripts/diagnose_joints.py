@@ -5,10 +5,10 @@
 For evenly spaced test items of the category (2 views each, as the benchmark's Table 1), printed:
 how much of the image the object and each part cover (pixels at the model's input size), the
 predicted part masks' IoU per part (the argmax over background and parts; and on the object's
-true pixels among its parts only, the choice canonicalisation makes), and per joint the mean joint-state error of the aggregated
-votes against a constant at the truth's mean (what a model that cannot see the joint does) with
-their correlation, and the error of the per-pixel votes on the moving part's pixels and on the
-rest of the object. A diagnostic behind the benchmark README's eyeglasses note, not a benchmark
+true pixels among its parts only, the choice canonicalisation makes), and per joint the mean
+joint-state error of the aggregated votes against a constant at the truth's mean (what a model
+that cannot see the joint does) with their correlation, and the error of the per-pixel votes on
+the moving part's pixels and on the rest of the object. A diagnostic behind the benchmark README's eyeglasses note, not a benchmark
 metric.
 """
 

@@ -4,13 +4,13 @@
     .venv/bin/python scripts/part_coverage.py data/a data/b --category eyeglasses --split train
 
 Per category and split of each dataset, from its ground-truth part ids (``views/part_ids``): the
-mean object area in pixels and as a share of the image, each part's mean and median pixels, and the
+mean object area in pixels and as a share of the image, each part's mean and median pixels, the
 share of views whose object touches the image border (a camera too close for the category cuts
 parts off), and how much larger the object would be in an image cropped to its box (10% margin
-each side, at the image's aspect) and resized back to the same size: what an object-centred crop
-would give at no cost in network input pixels. Made to size the camera and resolution of a category with thin parts (the benchmark
-README's eyeglasses section): a part of some 20 pixels is hard for a 2D network to see at all. No
-model is needed; it reads the labels only.
+each side, at the image's aspect) and resized back: what an object-centred crop would give at no
+cost in network input pixels. Made to size the camera and resolution of a category with thin
+parts (the benchmark README's eyeglasses section): a part of some 20 pixels is hard for a 2D
+network to see at all. No model is needed; it reads the labels only.
 """
 
 from __future__ import annotations
@@ -79,7 +79,8 @@ def main(data, category, split):
                 click.echo(f"{root} {name} {part_split}: {c['views']} views at {width}x{height}; object "
                            f"{c['object_px']:.1f} px ({100 * c['object_px'] / c['image_px']:.2f}% of the image); "
                            f"parts (px) {parts}; touching the border in {100 * c['border']:.1f}% of the views; "
-                           "cropped to its box: {:.1f}x larger (median; 10-90%: {:.1f}-{:.1f}x)".format(*c["crop_gain"]))
+                           + ("cropped to its box: {:.1f}x larger (median; 10-90%: {:.1f}-{:.1f}x)".format(*c["crop_gain"])
+                              if c["crop_gain"] else "no view shows the object"))
 
 
 if __name__ == "__main__":
