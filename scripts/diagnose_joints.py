@@ -8,7 +8,10 @@ predicted part masks' IoU per part (the argmax over background and parts; and on
 true pixels among its parts only, the choice canonicalisation makes), and per joint the mean
 joint-state error of the aggregated votes against a constant at the truth's mean (what a model
 that cannot see the joint does) with their correlation, and the error of the per-pixel votes on
-the moving part's pixels and on the rest of the object. A diagnostic behind the benchmark README's eyeglasses note, not a benchmark
+the moving part's pixels and on the rest of the object; and, for joints on the base, the state
+read off the geometry instead of the votes: the one rotation (slide) about the true axis that best
+moves the part's true canonical (NAOCS) points onto their predicted NOCS (`fit_joint_value`), which
+says whether the NOCS head carries the state the vote head misses. A diagnostic behind the benchmark README's eyeglasses note, not a benchmark
 metric.
 """
 
@@ -33,7 +36,7 @@ def main(model_path, data, category, samples):
 
     from datagen.reader import open_dataset
     from strobenet.api import load_model
-    from strobenet.canonicalize import aggregate_votes
+    from strobenet.canonicalize import aggregate_votes, fit_joint_value
     from strobenet.data import StrobeNetDataset
     from strobenet.published import published_model
 
@@ -47,6 +50,7 @@ def main(model_path, data, category, samples):
     parts = len(spec.parts)
     cover, part_iou, object_iou = [], [[] for _ in range(parts)], [[] for _ in range(parts)]
     values, truths, pixel_errors = [], [], {j.name: ([], []) for j in spec.joints}
+    geometric = {j.name: ([], []) for j in spec.joints if j.parent == 1}  # (read off the NOCS, truth)
     for index in sorted({int(i * items.num_items / samples) for i in range(samples)}):
         item = items[index]
         rgb = torch.from_numpy(item["rgb"])
@@ -72,6 +76,16 @@ def main(model_path, data, category, samples):
             on_part = truth_parts == joint.child
             pixel_errors[joint.name][0].append(float(error[on_part].mean()) if on_part.any() else math.nan)
             pixel_errors[joint.name][1].append(float(error[(truth_parts > 0) & ~on_part].mean()))
+            if joint.name not in geometric:
+                continue
+            for q in range(rgb.shape[0]):
+                if on_part[q].sum() < 2:
+                    continue
+                naocs = torch.from_numpy(item["naocs"][q]).float()[:, on_part[q]].T
+                state = fit_joint_value(joint.type, naocs, out.nocs[q][:, on_part[q]].T, axis[q, k].float(),
+                                        torch.from_numpy(item["joint_pivot"][q, k]).float())
+                geometric[joint.name][0].append(float(state))
+                geometric[joint.name][1].append(float(value[q, k]))
     share = np.mean(cover, axis=0)
     height, width = model.config.image_size
     click.echo(f"{category}: {len(cover)} items x 2 views at {width}x{height}; the object covers "
@@ -90,6 +104,11 @@ def main(model_path, data, category, samples):
         click.echo(f"  joint {joint.name}: state error {error:.2f} {unit} (a constant at the truth's mean: "
                    f"{constant:.2f}), correlation with the truth {correlation:.3f}; per-pixel votes "
                    f"{on_part:.2f} {unit} on the moving part, {elsewhere:.2f} elsewhere on the object")
+        if joint.name in geometric:
+            read, truth = (np.array(v) for v in geometric[joint.name])
+            click.echo(f"    read off the predicted NOCS (against the true canonical part, {len(read)} views): "
+                       f"state error {np.abs(read - truth).mean() * scale:.2f} {unit}, correlation with the "
+                       f"truth {np.corrcoef(read, truth)[0, 1]:.3f}")
 
 
 if __name__ == "__main__":

@@ -158,6 +158,29 @@ def aggregate_votes(pivot: torch.Tensor, motion: torch.Tensor, confidence: torch
     return (w * pivot).sum((-1, -2)), (w * motion).sum((-1, -2))
 
 
+def fit_joint_value(kind: str, canonical: torch.Tensor, posed: torch.Tensor, axis: torch.Tensor,
+                    pivot: torch.Tensor, weights: torch.Tensor | None = None) -> torch.Tensor:
+    """The one joint value that best moves a part's ``canonical`` points (N, 3) onto their
+    ``posed`` twins (N, 3) about the posed axis line (``axis`` unit (3,), ``pivot`` (3,)): the
+    closed-form weighted least squares of the 1-DOF motion, no iteration.
+
+    Revolute: ``posed = R(axis, t)(canonical - pivot) + pivot``; in the plane normal to the axis
+    ``a x b = sin(t)|a|^2 axis`` and ``a . b = cos(t)|a|^2``, so ``t = atan2`` of their weighted sums
+    (radians, in (-pi, pi]). Prismatic: ``posed = canonical + t axis``, so ``t`` is the weighted mean
+    displacement along the axis (NOCS units). ``weights`` (N,) default 1. Meant for a joint on the
+    base (its posed axis line is its canonical one); a chain's child needs its parent undone first.
+    """
+    w = torch.ones_like(canonical[:, 0]) if weights is None else weights
+    if kind == "prismatic":
+        return (w * ((posed - canonical) @ axis)).sum() / w.sum().clamp_min(EPS)
+    if kind != "revolute":
+        raise ValueError(f"Unknown joint type {kind!r}. Valid values are: prismatic, revolute")
+    a, b = canonical - pivot, posed - pivot
+    a = a - (a @ axis)[:, None] * axis
+    b = b - (b @ axis)[:, None] * axis
+    return torch.atan2((w * (torch.linalg.cross(a, b) @ axis)).sum(), (w * (a * b).sum(-1)).sum())
+
+
 @dataclass
 class CanonicalJoints:
     """The joints of one object at its canonical articulation, NOCS frame.

@@ -18,6 +18,7 @@ from strobenet.canonicalize import (
     axis_angle_matrix,
     canonical_joints,
     canonicalize,
+    fit_joint_value,
     part_weights_from_ids,
     repose_votes,
 )
@@ -182,3 +183,46 @@ def test_repose_votes_match_datagen_repose_labels_on_a_chain():
     # and there and back again
     back = canonicalize(kin, torch.from_numpy(got), weights, pivot, motion).numpy()
     np.testing.assert_allclose(back, points, atol=1e-10)
+
+
+@pytest.mark.parametrize("value", [-2.9, -0.4, 0.0, 0.7, 3.0])
+def test_fit_joint_value_recovers_a_rotation_about_an_off_centre_line_and_a_slide(value):
+    rng = np.random.default_rng(3)
+    axis = torch.tensor(rng.normal(size=3))
+    axis = axis / axis.norm()
+    pivot = torch.tensor([0.3, 0.8, 0.1], dtype=torch.float64)
+    canonical = torch.tensor(rng.random((40, 3)))
+    rot = torch.from_numpy(rotation_matrix(axis.numpy(), value))
+    posed = (canonical - pivot) @ rot.T + pivot
+    assert abs(float(fit_joint_value("revolute", canonical, posed, axis, pivot)) - value) < 1e-9
+    # The line matters: a parallel line through another point does not explain the motion.
+    assert value == 0.0 or abs(float(fit_joint_value("revolute", canonical, posed, axis, pivot + 0.5)) - value) > 1e-3
+    slid = canonical + value * axis
+    assert abs(float(fit_joint_value("prismatic", canonical, slid, axis, pivot)) - value) < 1e-9
+    with pytest.raises(ValueError, match="Unknown joint type 'screw'"):
+        fit_joint_value("screw", canonical, posed, axis, pivot)
+
+
+def test_fit_joint_value_weights_out_stray_points():
+    axis = torch.tensor([0.0, 0.0, 1.0], dtype=torch.float64)
+    pivot = torch.zeros(3, dtype=torch.float64)
+    canonical = torch.tensor([[1.0, 0.0, 0.0], [0.0, 1.0, 0.5], [1.0, 1.0, 0.0]], dtype=torch.float64)
+    rot = torch.from_numpy(rotation_matrix(axis.numpy(), 0.5))
+    posed = canonical @ rot.T
+    posed[2] = torch.tensor([-1.0, -1.0, 0.0])  # a stray point, half a turn off
+    weights = torch.tensor([1.0, 1.0, 0.0], dtype=torch.float64)
+    assert abs(float(fit_joint_value("revolute", canonical, posed, axis, pivot, weights)) - 0.5) < 1e-9
+    assert abs(float(fit_joint_value("revolute", canonical, posed, axis, pivot)) - 0.5) > 0.1
+
+
+def test_fit_joint_value_reads_a_rendered_items_state_off_its_nocs_and_naocs(tiny_dataset):
+    data = StrobeNetDataset(tiny_dataset, "laptop", "train", 2, (24, 32), deterministic=True)
+    for index in range(data.num_items):
+        item = data[index]
+        for q in range(2):
+            lid = item["part_ids"][q] == 2
+            nocs = torch.from_numpy(item["nocs"][q][:, lid].T).double()
+            naocs = torch.from_numpy(item["naocs"][q][:, lid].T).double()
+            got = fit_joint_value("revolute", naocs, nocs, torch.from_numpy(item["joint_axis"][q, 0]).double(),
+                                  torch.from_numpy(item["joint_pivot"][q, 0]).double())
+            assert abs(float(got) - float(item["joint_value"][q, 0])) < 5e-3  # float16 maps

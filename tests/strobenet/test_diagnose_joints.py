@@ -32,3 +32,7 @@ def test_it_reports_parts_and_joints_and_the_constant_is_the_truths_spread(smoke
     picked = sorted({int(i * items.num_items / 3) for i in range(3)})
     truth = np.concatenate([items[i]["joint_value"][:, 0] for i in picked])
     assert abs(float(joint[1]) - float(np.abs(truth - truth.mean()).mean()) * 180 / math.pi) < 0.006
+    (read_off,) = re.findall(r"read off the predicted NOCS \(against the true canonical part, (\d+) views\): state "
+                             r"error (\d+\.\d\d) deg, correlation with the truth (-?\d\.\d{3}|nan)", result.output)
+    lid_views = sum(int((items[i]["part_ids"][q] == 2).sum() >= 2) for i in picked for q in range(2))
+    assert int(read_off[0]) == lid_views > 0 and 0 <= float(read_off[1]) <= 180
