@@ -68,6 +68,63 @@ def crop_to_aspect(image: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
     return image[..., top:top + new_h, :]
 
 
+def object_fill(masks: torch.Tensor, aspect: float) -> torch.Tensor:
+    """How much of each image its object fills: (N, H, W) masks -> (N,) the larger of the mask's
+    bounding-box height / H and width / (H * ``aspect``), i.e. of a frame of aspect ``aspect`` (w / h)
+    and the image's height (NaN for an empty mask). Training renders centre the object; the median
+    of this over a training set is how large a photo's object must be made to look as they do."""
+    fills = torch.full((masks.shape[0],), float("nan"))
+    for i, m in enumerate(masks > 0.5):
+        rows, cols = m.any(1).nonzero()[:, 0], m.any(0).nonzero()[:, 0]
+        if len(rows):
+            fills[i] = max(float(rows[-1] - rows[0] + 1), float(cols[-1] - cols[0] + 1) / aspect) / masks.shape[1]
+    return fills
+
+
+def object_windows(masks: torch.Tensor, size: tuple[int, int], fill: float) -> torch.Tensor:
+    """Per image, the window that frames its object as the training renders do: (N, H, W) masks
+    -> (N, 4) int64 rows ``top, left, height, width`` in pixels of the image, of the aspect of
+    ``size`` (h, w), centred on the mask's bounding box, which fills ``fill`` of it in its larger
+    dimension (:func:`object_fill`). An empty mask gets the whole image (centre-cropped to the
+    aspect). A window may reach past the image; :func:`crop_windows` pads there.
+    """
+    if not 0 < fill <= 1:
+        raise ValueError(f"fill must be in (0, 1], got {fill}")
+    n, height, width = masks.shape
+    aspect = size[1] / size[0]
+    out = torch.zeros(n, 4, dtype=torch.int64)
+    for i, m in enumerate(masks > 0.5):
+        rows, cols = m.any(1).nonzero()[:, 0], m.any(0).nonzero()[:, 0]
+        if len(rows) == 0:
+            h = min(height, width / aspect)
+            cy, cx = height / 2, width / 2
+        else:
+            h = max(float(rows[-1] - rows[0] + 1), float(cols[-1] - cols[0] + 1) / aspect) / fill
+            cy, cx = float(rows[0] + rows[-1] + 1) / 2, float(cols[0] + cols[-1] + 1) / 2
+        h = max(1, round(h))
+        w = max(1, round(h * aspect))
+        out[i] = torch.tensor([round(cy - h / 2), round(cx - w / 2), h, w])
+    return out
+
+
+def crop_windows(images: torch.Tensor, windows: torch.Tensor, size: tuple[int, int], labels: bool = False
+                 ) -> torch.Tensor:
+    """(N, C, H, W) images cut to their ``windows`` (N, 4: top, left, height, width) and resized
+    to ``size`` (h, w): area interpolation for colour (the part past the image repeats its edge
+    pixels), nearest for ``labels`` (0, i.e. background, past the image)."""
+    out = []
+    height, width = images.shape[-2:]
+    for image, (top, left, h, w) in zip(images, windows.tolist(), strict=True):
+        pads = (max(0, -left), max(0, left + w - width), max(0, -top), max(0, top + h - height))
+        if any(pads):
+            mode = "constant" if labels else "replicate"
+            image = F.pad(image[None].to(torch.float32), pads, mode=mode)[0].to(image.dtype)
+            top, left = top + pads[2], left + pads[0]
+        window = image[None, :, top:top + h, left:left + w]
+        out.append(resize_labels(window, size)[0] if labels else resize_rgb(window.to(torch.float32), size)[0])
+    return torch.stack(out)
+
+
 def prepare_views(rgb: list[torch.Tensor], size: tuple[int, int], masks: list[torch.Tensor | None] | None = None
                   ) -> tuple[torch.Tensor, torch.Tensor | None]:
     """Photos of any size -> the network's input: each (3, H_i, W_i) float [0, 1] is centre-cropped
@@ -254,17 +311,22 @@ class StrobeNetDataset(torch.utils.data.Dataset):
 
 # --------------------------------------------------------------------------- statistics
 def category_statistics(dataset: Dataset, category, split: str = "train") -> dict[str, np.ndarray]:
-    """Training-set statistics the model keeps as buffers: ``axis_prior`` (J, 3), the mean unit
-    joint axis (NOCS frame), and ``unit_scale`` (J,), NOCS-label units (radians or NOCS lengths)
-    per manifest unit of each joint (deg: pi/180; m: 1/diagonal; fraction: limits span)."""
+    """Training-set statistics: ``axis_prior`` (J, 3), the mean unit joint axis (NOCS frame), and
+    ``unit_scale`` (J,), NOCS-label units (radians or NOCS lengths) per manifest unit of each
+    joint (deg: pi/180; m: 1/diagonal; fraction: limits span), which the model keeps as buffers;
+    and ``object_fill`` (), the median :func:`object_fill` of the training views, which its run
+    record keeps so that photos can be framed as the renders were (``reconstruct --framing``)."""
     j = category.num_joints
     axes = np.zeros((j, 3))
     scales = np.zeros(j)
     keys = dataset.instances(category.name, split)
     if not keys:
         raise ValueError(f"{dataset.root}: no {split} instances of {category.name!r} for the category statistics")
+    fills = []
     for key in keys:
         record = dataset.instance(*key)
+        masks = torch.from_numpy(np.ascontiguousarray(record.read("views/mask")))
+        fills.append(object_fill(masks.flatten(0, 1), masks.shape[-1] / masks.shape[-2]))
         axes += record.read("poses/joint_axis").astype(np.float64).reshape(-1, j, 3).sum(0)
         lower, upper, _ = record.joint_limits()
         diagonal = record.nocs_frame.diagonal
@@ -280,4 +342,5 @@ def category_statistics(dataset: Dataset, category, split: str = "train") -> dic
             scales[k] += scale / len(keys)
     norms = np.linalg.norm(axes, axis=-1, keepdims=True)
     axes = np.where(norms > 1e-9, axes / np.maximum(norms, 1e-12), np.array([1.0, 0.0, 0.0]))
-    return {"axis_prior": axes.astype(np.float32), "unit_scale": scales.astype(np.float32)}
+    return {"axis_prior": axes.astype(np.float32), "unit_scale": scales.astype(np.float32),
+            "object_fill": np.float32(np.nanmedian(torch.cat(fills).numpy()))}

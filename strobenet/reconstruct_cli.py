@@ -10,7 +10,15 @@ bounding-box diagonal at rest, which the URDF treats as metres)::
     reposed/<joint=value>.obj     each --articulation by rigid skinning (same topology as the canonical mesh)
     reposed/<joint=value>_network.obj   ... and by network re-posing (stage 2 on the moved points)
     sheet.png                     inputs, predicted NOCS maps, the object at three articulations
-    reconstruction.json           inputs, checkpoint, config, timings
+    reconstruction.json           inputs, checkpoint, config, framing, timings
+
+Framing: the network was trained on renders that centre the object and show it at one typical
+size (the median share of the frame its box fills, recorded at training as ``object_fill``).
+``--framing centre`` (default) only centre-crops a photo to the network's aspect, right for
+renders framed as the training ones; ``--framing object`` cuts each photo to the window that
+centres its object at that fill (the object's box from ``--mask``, or else from the foreground
+the network predicts on the centre-cropped photo), so a small or off-centre object in a real
+photo meets the network at the scale it learned.
 """
 
 from __future__ import annotations
@@ -33,6 +41,10 @@ ARTICULATION_PATTERN = re.compile(r"^\s*([A-Za-z0-9_.\-]+)\s*=\s*([-+]?[0-9]*\.?
                                   r"(deg|rad|m|fraction)?\s*$")
 #: Slack when checking a value against its limits (manifest values are rounded decimals).
 LIMIT_TOLERANCE = 1e-9
+#: Values of ``--framing``.
+FRAMINGS = ("centre", "object")
+#: Foreground predictions that locate the object for ``--framing object`` without masks.
+LOCATE_ROUNDS = 2
 
 
 def read_image(path: str | Path) -> torch.Tensor:
@@ -134,9 +146,62 @@ def joints_json(rec, category, unit_scale, limits) -> dict:
             "joints": joints}
 
 
+def training_fill(model, fill: float | None = None) -> float:
+    """The object fill to frame photos at: ``fill`` if given, else the one the model's training
+    recorded (``run.statistics.object_fill``); a one-line error when neither is there."""
+    if fill is None:
+        fill = ((getattr(model, "run_info", None) or {}).get("statistics") or {}).get("object_fill")
+    if fill is None:
+        raise ValueError("--framing object: the model records no training object_fill (trained before it was "
+                         "recorded); give --fill, the share of the frame the object's box fills in its training "
+                         "renders (e.g. 0.56 for the cpu laptop set)")
+    if not 0 < float(fill) <= 1:
+        raise ValueError(f"--fill must be in (0, 1], got {fill}")
+    return float(fill)
+
+
+def frame_objects(model, rgb: Sequence[torch.Tensor], masks: Sequence[torch.Tensor], fill: float,
+                  rounds: int = LOCATE_ROUNDS) -> tuple[list[torch.Tensor], list[torch.Tensor], list[list[int]]]:
+    """Cut every photo (3, H_i, W_i) to the window (top, left, height, width, in its pixels) that
+    centres its object at ``fill`` of the frame, at the network's size. The object's box comes
+    from its mask (H_i, W_i) when ``masks`` are given; else from the foreground the network
+    predicts, first on the centre-cropped photo, then ``rounds - 1`` times more on the window the
+    last prediction framed (a small object is found roughly at first and sharply once framed).
+    Returns the cut photos, the cut masks (empty without masks) and the windows."""
+    from strobenet.data import crop_to_aspect, crop_windows, object_windows, resize_labels
+
+    size = model.config.image_size
+    device = next(model.parameters()).device
+
+    def cut(images, windows, labels=False):
+        return [crop_windows(x[None], w[None], size, labels)[0] for x, w in zip(images, windows, strict=True)]
+
+    if masks:
+        windows = [object_windows(m[None].float(), size, fill)[0] for m in masks]
+    else:
+        windows = []
+        for x in rgb:  # the centre crop to the network's aspect
+            height, width = x.shape[1:]
+            crop_h, crop_w = crop_to_aspect(x[:1], size).shape[1:]
+            windows.append(torch.tensor([(height - crop_h) // 2, (width - crop_w) // 2, crop_h, crop_w]))
+        for _ in range(rounds):
+            with torch.no_grad():
+                seen = model.infer(torch.stack(cut(rgb, windows)).to(device), None).foreground.cpu().float()
+            located = []
+            for x, (top, left, h, w), fg in zip(rgb, (w.tolist() for w in windows), seen, strict=True):
+                height, width = x.shape[1:]  # the window's foreground, back in the photo's pixels
+                full = torch.zeros(height + 2 * h, width + 2 * w)  # room for a window past the photo
+                full[top + h:top + 2 * h, left + w:left + 2 * w] = resize_labels(fg[None, None], (h, w))[0, 0]
+                located.append(full[h:h + height, w:w + width])
+            windows = [object_windows(m[None], size, fill)[0] for m in located]
+    cut_masks = cut([m[None].float() for m in masks], windows, labels=True) if masks else []
+    return cut(rgb, windows), [m[0] for m in cut_masks], [w.tolist() for w in windows]
+
+
 def reconstruct_files(checkpoint: str | Path, images: Sequence[str | Path], out: str | Path, *,
                       articulations: Sequence[str] = (), masks: Sequence[str | Path] = (), category: str | None = None,
-                      mesh_resolution: int | None = None, sheet: bool = True) -> dict:
+                      mesh_resolution: int | None = None, sheet: bool = True, framing: str = "centre",
+                      fill: float | None = None) -> dict:
     """Run a trained model on ``images`` and write the files of the module docstring into ``out``;
     returns the summary written to ``reconstruction.json``."""
     from strobenet.api import load_model, resolve_checkpoint
@@ -162,6 +227,12 @@ def reconstruct_files(checkpoint: str | Path, images: Sequence[str | Path], out:
                          f"use a checkpoint trained on {category}")
     unit_scale = model.unit_scale.tolist()
     parsed = [parse_articulation(a, spec, unit_scale) for a in articulations]
+    if framing not in FRAMINGS:
+        raise ValueError(f"Unknown framing {framing!r}. Valid values are: {', '.join(FRAMINGS)}")
+    windows = None
+    if framing == "object":
+        fill = training_fill(model, fill)
+        rgb, mask_tensors, windows = frame_objects(model, rgb, mask_tensors, fill)
     loaded = time.perf_counter()
 
     views = [{"rgb": x, **({"mask": mask_tensors[i]} if mask_tensors else {})} for i, x in enumerate(rgb)]
@@ -204,6 +275,8 @@ def reconstruct_files(checkpoint: str | Path, images: Sequence[str | Path], out:
         "model": model.config.to_dict(), "run": getattr(model, "run_info", {}),
         "mesh": {"vertices": len(mesh.vertices), "faces": len(mesh.faces), "watertight": bool(mesh.is_watertight)},
         "points": len(rec.points), "urdf": str(urdf.relative_to(out)), "reposed": reposed,
+        "framing": {"mode": framing, **({"fill": fill, "windows_top_left_height_width": windows}
+                                        if framing == "object" else {})},
         "seconds": {"load": round(loaded - began, 3), "reconstruct": round(inferred - loaded, 3),
                     "write": round(done - inferred, 3)},
     }
@@ -227,14 +300,22 @@ def reconstruct_files(checkpoint: str | Path, images: Sequence[str | Path], out:
 @click.option("--category", default=None, help="Refuse a checkpoint of another category.")
 @click.option("--mesh-resolution", type=click.IntRange(8, 512), default=None,
               help="Marching-cubes samples per axis [default: the model's].")
+@click.option("--framing", type=click.Choice(FRAMINGS), default="centre", show_default=True,
+              help="centre: centre-crop each photo to the network's aspect (renders framed as the training "
+                   "ones); object: cut it around the object (from --mask or the predicted foreground) so the "
+                   "object fills the frame as in the training renders (real photos).")
+@click.option("--fill", type=click.FloatRange(0, 1, min_open=True), default=None,
+              help="With --framing object: the share of the frame the object's box fills [default: the "
+                   "model's training renders' median, recorded at training].")
 @click.option("--sheet/--no-sheet", default=True, show_default=True, help="Write sheet.png.")
 @user_errors
 def reconstruct_command(images, checkpoint, published, out, articulations, masks, category, mesh_resolution,
-                         sheet):
+                        framing, fill, sheet):
     """Reconstruct an articulated object from one or more unposed photos.
 
-    Photos of any size and format (centre-cropped to the model's aspect and resized), each
-    possibly showing another articulation. Writes the canonical mesh (OBJ, GLB), the
+    Photos of any size and format (centre-cropped to the model's aspect and resized, or with
+    --framing object cut around the object as the training renders frame it), each possibly
+    showing another articulation. Writes the canonical mesh (OBJ, GLB), the
     part-coloured canonical points (PLY), joints.json, an animatable URDF, re-posed meshes
     and sheet.png into --out.
 
@@ -245,15 +326,18 @@ def reconstruct_command(images, checkpoint, published, out, articulations, masks
       strobenet reconstruct --checkpoint runs/laptop view1.png --out rec --articulation lid=45deg \\
           --articulation lid=150deg
       strobenet reconstruct --checkpoint runs/laptop/model.pt a.png b.png --mask a_mask.png --mask b_mask.png --out rec
+      strobenet reconstruct --model laptop photo1.jpg photo2.jpg --framing object --out rec   # real photos
     """
     if (checkpoint is None) == (published is None):
         raise click.UsageError("give exactly one of --checkpoint and --model")
     if published is not None:
-        from strobenet.published import published_model
+        from strobenet.published import published_model, published_models
 
         checkpoint = published_model(published)
+        if fill is None and framing == "object":  # published before fits recorded it: the index has it
+            fill = published_models()[published].get("object_fill")
     summary = reconstruct_files(checkpoint, images, out, articulations=articulations, masks=masks, category=category,
-                                mesh_resolution=mesh_resolution, sheet=sheet)
+                                mesh_resolution=mesh_resolution, sheet=sheet, framing=framing, fill=fill)
     m = summary["mesh"]
     click.echo(f"{out}: mesh {m['vertices']} vertices / {m['faces']} faces from {summary['points']} points; "
                f"reconstruct {summary['seconds']['reconstruct']:.2f} s")

@@ -6,6 +6,9 @@ from strobenet.data import (
     StrobeNetDataset,
     category_statistics,
     crop_to_aspect,
+    crop_windows,
+    object_fill,
+    object_windows,
     prepare_views,
     resize_labels,
     resize_rgb,
@@ -30,6 +33,39 @@ def test_photos_of_any_size_are_cropped_to_the_aspect_and_resized():
     assert rgb.shape == (2, 3, 72, 96) and masks.shape == (2, 72, 96)
     with pytest.raises(ValueError, match="mask for every image"):
         prepare_views([wide, wide], (72, 96), [torch.ones(100, 300), None])
+
+
+def test_object_windows_centre_the_box_at_the_aspect_with_a_margin():
+    masks = torch.zeros(3, 60, 80)
+    masks[0, 10:20, 30:70] = 1  # wide box 10 x 40: width decides, 40 * 1.2 = 48 wide, 36 high
+    masks[1, 5:45, 10:20] = 1  # tall box 40 x 10: height decides, 48 high, 64 wide (past the left edge)
+    top, left, h, w = object_windows(masks, (72, 96), fill=1 / 1.2).tolist()[0]
+    assert (h, w) == (36, 48) and (top + h / 2, left + w / 2) == (15, 50)
+    windows = object_windows(masks, (72, 96), fill=1 / 1.2)
+    assert windows[1].tolist() == [1, -17, 48, 64]
+    assert windows[2].tolist() == [0, 0, 60, 80]  # no object: the whole image
+    fills = object_fill(masks, 96 / 72)
+    np.testing.assert_allclose(fills[:2].numpy(), [40 / (4 / 3) / 60, 40 / 60])
+    assert fills[2].isnan()
+    with pytest.raises(ValueError, match="fill must be in"):
+        object_windows(masks, (72, 96), fill=0.0)
+    # a window cut at the object's fill frames it at that fill again
+    cut = crop_windows(masks[:1, None], windows[:1], (72, 96), labels=True)[:, 0]
+    assert abs(float(object_fill(cut, 96 / 72)[0]) - 1 / 1.2) < 0.03
+
+
+def test_crop_windows_cut_resize_and_pad_colour_by_its_edge_and_labels_by_background():
+    image = torch.arange(60 * 80, dtype=torch.float32).reshape(1, 1, 60, 80).repeat(1, 3, 1, 1)
+    inside = torch.tensor([[10, 20, 30, 40]])
+    np.testing.assert_allclose(crop_windows(image, inside, (30, 40))[0].numpy(), image[0, :, 10:40, 20:60].numpy())
+    np.testing.assert_allclose(crop_windows(image, inside, (15, 20))[0].numpy(),
+                               resize_rgb(image[:, :, 10:40, 20:60], (15, 20))[0].numpy())
+    past = torch.tensor([[-10, -10, 30, 40]])
+    colour = crop_windows(image, past, (30, 40))[0, 0]
+    assert colour[0, 0] == image[0, 0, 0, 0] and colour[10, 10] == image[0, 0, 0, 0] and colour[15, 15] == image[0, 0, 5, 5]
+    ids = torch.ones(1, 1, 60, 80, dtype=torch.uint8)
+    cut = crop_windows(ids, past, (30, 40), labels=True)[0, 0]
+    assert cut.dtype == torch.uint8 and cut[:10].sum() == 0 and cut[:, :10].sum() == 0 and bool((cut[10:, 10:] == 1).all())
 
 
 def test_items_have_the_documented_fields_and_sizes(tiny_dataset):
@@ -63,6 +99,15 @@ def test_category_statistics(tiny_dataset, laptop_spec):
     stats = category_statistics(open_dataset(tiny_dataset), laptop_spec)
     np.testing.assert_allclose(stats["axis_prior"], [[-1.0, 0.0, 0.0]], atol=1e-4)  # the laptop hinge
     np.testing.assert_allclose(stats["unit_scale"], [np.pi / 180], rtol=1e-6)  # degrees -> radians
+    dataset = open_dataset(tiny_dataset)
+    fills = []
+    for key in dataset.instances("laptop", "train"):
+        masks = dataset.instance(*key).read("views/mask")
+        for view in masks.reshape(-1, *masks.shape[-2:]):
+            rows, cols = np.nonzero(view)
+            aspect = view.shape[1] / view.shape[0]
+            fills.append(max(np.ptp(rows) + 1, (np.ptp(cols) + 1) / aspect) / view.shape[0])
+    assert float(stats["object_fill"]) == pytest.approx(float(np.median(fills)), abs=1e-6) and 0 < stats["object_fill"] < 1
 
 
 def test_random_view_counts_are_fixed_per_item_and_cover_one_to_q(tiny_dataset):

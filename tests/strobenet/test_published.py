@@ -1,9 +1,12 @@
 """The published models under models/: every entry is present, small, intact and loads; `strobenet
 reconstruct --model laptop` reconstructs rendered test images of the laptop category with no training."""
 
+import json
+import math
 import shutil
 from pathlib import Path
 
+import numpy as np
 import pytest
 import trimesh
 import yourdfpy
@@ -77,6 +80,78 @@ def test_reconstruct_with_the_published_laptop_model(laptop_photos, tmp_path):
     both = CliRunner().invoke(main, ["reconstruct", "--model", "laptop", "--checkpoint", "x", *laptop_photos,
                                      "--out", str(tmp_path / "r2")])
     assert both.exit_code == 2 and "exactly one of --checkpoint and --model" in both.output
+
+
+@pytest.fixture(scope="module")
+def small_laptop_photos(tmp_path_factory):
+    """A test laptop as a real photo might show it: rendered at 192x144, shrunk to half and put
+    off-centre on a flat background twice the render's size (so a quarter of the frame the
+    training renders give it), with its masks; and the dataset holding its true shape."""
+    folder = tmp_path_factory.mktemp("small_laptop")
+    config = RenderConfig(categories=("laptop",), poses=1, views=2, train_instances=0, test_instances=1,
+                          width=192, height=144, occupancy=OccupancyConfig(near=200, uniform=100, surface=50))
+    run(config, folder / "data", workers=1, progress=False)
+    dataset = open_dataset(folder / "data")
+    record = dataset.instance(*dataset.instances("laptop", "test")[0])
+    photos, masks = [], []
+    for v in range(2):
+        view = record.view(0, v, ("rgb", "mask"))
+        rgb, mask = view["rgb"], view["mask"].astype(bool)
+        canvas = np.zeros((288, 384, 3), np.uint8) + rgb[~mask].mean(0).astype(np.uint8)
+        small = np.asarray(Image.fromarray(rgb).resize((96, 72), Image.BILINEAR))
+        small_mask = np.asarray(Image.fromarray(mask.astype(np.uint8) * 255).resize((96, 72), Image.NEAREST)) > 0
+        region = canvas[180:252, 40:136]
+        region[small_mask] = small[small_mask]
+        full_mask = np.zeros((288, 384), np.uint8)
+        full_mask[180:252, 40:136] = small_mask * 255
+        for array, name, paths in ((canvas, f"view{v}.png", photos), (full_mask, f"mask{v}.png", masks)):
+            Image.fromarray(array).save(folder / name)
+            paths.append(str(folder / name))
+    return photos, masks, canonical_mesh(record)
+
+
+def test_object_framing_finds_a_small_off_centre_object_in_a_photo(small_laptop_photos, tmp_path):
+    photos, masks, truth = small_laptop_photos
+
+    def chamfer(*options):
+        out = tmp_path / "-".join(options).replace("/", "_")
+        result = CliRunner().invoke(main, ["reconstruct", "--model", "laptop", *photos, "--out", str(out), "--no-sheet",
+                                           *options])
+        assert result.exit_code == 0, result.output
+        mesh = trimesh.load(out / "mesh_canonical.obj", force="mesh")
+        summary = json.loads((out / "reconstruction.json").read_text())
+        if len(mesh.faces) == 0:
+            return math.inf, summary
+        points = (trimesh.sample.sample_surface(mesh, 20000, seed=0)[0],
+                  trimesh.sample.sample_surface(truth, 20000, seed=0)[0])
+        return 1000 * chamfer_distance(*points).l2, summary
+
+    centre, _ = chamfer("--framing", "centre")
+    located, summary = chamfer("--framing", "object")
+    masked, masked_summary = chamfer("--framing", "object", "--mask", masks[0], "--mask", masks[1])
+    # the laptop fills a quarter of the frame it has in training, off-centre: centred, the model
+    # sees an object smaller than any it learned; framed, it sees one as it learned
+    assert located < 3.0 and masked < 3.0 and centre > 2 * max(located, masked), (centre, located, masked)
+    assert summary["framing"]["fill"] == published_models()["laptop"]["object_fill"]
+    for top, left, height, width in masked_summary["framing"]["windows_top_left_height_width"]:
+        assert 180 <= top + height / 2 <= 252 and 40 <= left + width / 2 <= 136  # centred on the pasted render
+        assert abs(width / height - 96 / 72) < 0.02
+
+
+def test_training_records_the_fill_and_a_model_without_one_needs_fill(smoke_run, laptop_photos, tmp_path):
+    from strobenet.api import save_model
+
+    model = load_model(smoke_run)
+    assert 0 < model.run_info["statistics"]["object_fill"] < 1  # recorded by `strobenet train`
+    del model.run_info["statistics"]["object_fill"]  # as a model trained before it was recorded
+    old = save_model(tmp_path / "old.pt", model, model.run_info)
+    args = ["reconstruct", "--checkpoint", str(old), *laptop_photos, "--framing", "object", "--no-sheet", "--out"]
+    refused = CliRunner().invoke(main, [*args, str(tmp_path / "r")])
+    assert refused.exit_code == 2 and "records no training object_fill" in refused.output and "give --fill" in refused.output
+    assert not (tmp_path / "r").exists()
+    given = CliRunner().invoke(main, [*args, str(tmp_path / "r2"), "--fill", "0.5"])
+    assert given.exit_code == 0, given.output
+    assert json.loads((tmp_path / "r2" / "reconstruction.json").read_text())["framing"]["fill"] == 0.5
 
 
 @pytest.mark.parametrize("name", ["laptop", "oven", "eyeglasses"])
