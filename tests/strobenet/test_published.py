@@ -21,6 +21,7 @@ from datagen.render.job import run
 from strobenet.api import load_model
 from strobenet.cli import main
 from strobenet.published import MODELS_DIR, published_model, published_models, sha256_of
+from tests.script_loader import load_script
 
 
 def test_every_published_model_is_present_small_intact_and_of_its_category():
@@ -45,15 +46,20 @@ def test_an_edited_or_unknown_model_is_refused(tmp_path):
         published_model("sofa")
 
 
+def render_test_laptop(folder: Path, width: int, height: int):
+    """A fresh procedural test laptop, 1 pose x 2 views at width x height: its record."""
+    config = RenderConfig(categories=("laptop",), poses=1, views=2, train_instances=0, test_instances=1,
+                          width=width, height=height, occupancy=OccupancyConfig(near=200, uniform=100, surface=50))
+    run(config, folder / "data", workers=1, progress=False)
+    dataset = open_dataset(folder / "data")
+    return dataset.instance(*dataset.instances("laptop", "test")[0])
+
+
 @pytest.fixture(scope="module")
 def laptop_photos(tmp_path_factory):
     """Two views of a test laptop at the published model's size (a fresh procedural instance)."""
     folder = tmp_path_factory.mktemp("laptop_photos")
-    config = RenderConfig(categories=("laptop",), poses=1, views=2, train_instances=0, test_instances=1,
-                          width=96, height=72, occupancy=OccupancyConfig(near=200, uniform=100, surface=50))
-    run(config, folder / "data", workers=1, progress=False)
-    dataset = open_dataset(folder / "data")
-    record = dataset.instance(*dataset.instances("laptop", "test")[0])
+    record = render_test_laptop(folder, 96, 72)
     paths = []
     for v in range(2):
         Image.fromarray(record.view(0, v, ("rgb",))["rgb"]).save(folder / f"view{v}.png")
@@ -86,25 +92,15 @@ def test_reconstruct_with_the_published_laptop_model(laptop_photos, tmp_path):
 def small_laptop_photos(tmp_path_factory):
     """A test laptop as a real photo might show it: rendered at 192x144, shrunk to half and put
     off-centre on a flat background twice the render's size (so a quarter of the frame the
-    training renders give it), with its masks; and the dataset holding its true shape."""
+    training renders give it; `scripts/framing_check.py`), with its masks and its true shape."""
     folder = tmp_path_factory.mktemp("small_laptop")
-    config = RenderConfig(categories=("laptop",), poses=1, views=2, train_instances=0, test_instances=1,
-                          width=192, height=144, occupancy=OccupancyConfig(near=200, uniform=100, surface=50))
-    run(config, folder / "data", workers=1, progress=False)
-    dataset = open_dataset(folder / "data")
-    record = dataset.instance(*dataset.instances("laptop", "test")[0])
+    record = render_test_laptop(folder, 192, 144)
+    small_off_centre = load_script("framing_check").small_off_centre
     photos, masks = [], []
     for v in range(2):
         view = record.view(0, v, ("rgb", "mask"))
-        rgb, mask = view["rgb"], view["mask"].astype(bool)
-        canvas = np.zeros((288, 384, 3), np.uint8) + rgb[~mask].mean(0).astype(np.uint8)
-        small = np.asarray(Image.fromarray(rgb).resize((96, 72), Image.BILINEAR))
-        small_mask = np.asarray(Image.fromarray(mask.astype(np.uint8) * 255).resize((96, 72), Image.NEAREST)) > 0
-        region = canvas[180:252, 40:136]
-        region[small_mask] = small[small_mask]
-        full_mask = np.zeros((288, 384), np.uint8)
-        full_mask[180:252, 40:136] = small_mask * 255
-        for array, name, paths in ((canvas, f"view{v}.png", photos), (full_mask, f"mask{v}.png", masks)):
+        photo, mask = small_off_centre(view["rgb"], view["mask"].astype(bool))
+        for array, name, paths in ((photo, f"view{v}.png", photos), (mask.astype(np.uint8) * 255, f"mask{v}.png", masks)):
             Image.fromarray(array).save(folder / name)
             paths.append(str(folder / name))
     return photos, masks, canonical_mesh(record)
@@ -134,7 +130,7 @@ def test_object_framing_finds_a_small_off_centre_object_in_a_photo(small_laptop_
     assert located < 3.0 and masked < 3.0 and centre > 2 * max(located, masked), (centre, located, masked)
     assert summary["framing"]["fill"] == published_models()["laptop"]["object_fill"]
     for top, left, height, width in masked_summary["framing"]["windows_top_left_height_width"]:
-        assert 180 <= top + height / 2 <= 252 and 40 <= left + width / 2 <= 136  # centred on the pasted render
+        assert 144 <= top + height / 2 <= 216 and 32 <= left + width / 2 <= 128  # centred on the pasted render
         assert abs(width / height - 96 / 72) < 0.02
 
 
