@@ -188,7 +188,7 @@ def frame_objects(model, rgb: Sequence[torch.Tensor], masks: Sequence[torch.Tens
             with torch.no_grad():
                 seen = model.infer(torch.stack(cut(rgb, windows)).to(device), None).foreground.cpu().float()
             located = []
-            for x, (top, left, h, w), fg in zip(rgb, (w.tolist() for w in windows), seen, strict=True):
+            for x, (top, left, h, w), fg in zip(rgb, (window.tolist() for window in windows), seen, strict=True):
                 height, width = x.shape[1:]  # the window's foreground, back in the photo's pixels
                 full = torch.zeros(height + 2 * h, width + 2 * w)  # room for a window past the photo
                 full[top + h:top + 2 * h, left + w:left + 2 * w] = resize_labels(fg[None, None], (h, w))[0, 0]
