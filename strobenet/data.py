@@ -25,6 +25,7 @@ views_used () int64: how many of the Q views the item's union uses (Q, or with
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -68,17 +69,25 @@ def crop_to_aspect(image: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
     return image[..., top:top + new_h, :]
 
 
+def mask_boxes(masks: torch.Tensor) -> torch.Tensor:
+    """(N, H, W) masks -> (N, 4) float bounding boxes ``top, left, height, width`` in pixels of
+    their foreground (> 0.5); NaN rows for empty masks."""
+    boxes = torch.full((masks.shape[0], 4), float("nan"))
+    for i, m in enumerate(masks > 0.5):
+        rows, cols = m.any(1).nonzero()[:, 0], m.any(0).nonzero()[:, 0]
+        if len(rows):
+            boxes[i] = torch.tensor([rows[0], cols[0], rows[-1] - rows[0] + 1, cols[-1] - cols[0] + 1],
+                                    dtype=torch.float32)
+    return boxes
+
+
 def object_fill(masks: torch.Tensor, aspect: float) -> torch.Tensor:
     """How much of each image its object fills: (N, H, W) masks -> (N,) the larger of the mask's
     bounding-box height / H and width / (H * ``aspect``), i.e. of a frame of aspect ``aspect`` (w / h)
     and the image's height (NaN for an empty mask). Training renders centre the object; the median
     of this over a training set is how large a photo's object must be made to look as they do."""
-    fills = torch.full((masks.shape[0],), float("nan"))
-    for i, m in enumerate(masks > 0.5):
-        rows, cols = m.any(1).nonzero()[:, 0], m.any(0).nonzero()[:, 0]
-        if len(rows):
-            fills[i] = max(float(rows[-1] - rows[0] + 1), float(cols[-1] - cols[0] + 1) / aspect) / masks.shape[1]
-    return fills
+    boxes = mask_boxes(masks)
+    return torch.maximum(boxes[:, 2], boxes[:, 3] / aspect) / masks.shape[1]
 
 
 def object_windows(masks: torch.Tensor, size: tuple[int, int], fill: float) -> torch.Tensor:
@@ -90,21 +99,19 @@ def object_windows(masks: torch.Tensor, size: tuple[int, int], fill: float) -> t
     """
     if not 0 < fill <= 1:
         raise ValueError(f"fill must be in (0, 1], got {fill}")
-    n, height, width = masks.shape
+    _, height, width = masks.shape
     aspect = size[1] / size[0]
-    out = torch.zeros(n, 4, dtype=torch.int64)
-    for i, m in enumerate(masks > 0.5):
-        rows, cols = m.any(1).nonzero()[:, 0], m.any(0).nonzero()[:, 0]
-        if len(rows) == 0:
-            h = min(height, width / aspect)
-            cy, cx = height / 2, width / 2
+    out = []
+    for (top, left, box_h, box_w), share in zip(mask_boxes(masks).tolist(), object_fill(masks, aspect).tolist(),
+                                               strict=True):
+        if math.isnan(share):
+            h, cy, cx = min(height, width / aspect), height / 2, width / 2
         else:
-            h = max(float(rows[-1] - rows[0] + 1), float(cols[-1] - cols[0] + 1) / aspect) / fill
-            cy, cx = float(rows[0] + rows[-1] + 1) / 2, float(cols[0] + cols[-1] + 1) / 2
+            h, cy, cx = share * height / fill, top + box_h / 2, left + box_w / 2
         h = max(1, round(h))
         w = max(1, round(h * aspect))
-        out[i] = torch.tensor([round(cy - h / 2), round(cx - w / 2), h, w])
-    return out
+        out.append([round(cy - h / 2), round(cx - w / 2), h, w])
+    return torch.tensor(out, dtype=torch.int64).reshape(-1, 4)
 
 
 def crop_windows(images: torch.Tensor, windows: torch.Tensor, size: tuple[int, int], labels: bool = False
