@@ -152,6 +152,13 @@ class StrobeNetConfig:
     """Three more grid channels: the mean position of each voxel's points relative to the voxel
     centre (not in the paper). At coarse grids a laptop lid is thinner than a voxel; these say
     where in the voxel its surface lies (``strobenet.ifnet.voxelize``)."""
+    naocs_head: bool = False
+    """Stage 1 also predicts each pixel's point at the canonical articulation (a NAOCS map, as
+    ANCSH does; loss L1-style like NOCS, weight ``w_nocs``), and the canonical points stage 2 sees
+    are those instead of the NOCS points moved back by the joint votes (not in the paper). The
+    votes still re-pose the shape. Measured on eyeglasses (benchmark README): moving a thin
+    temple's poorly predicted NOCS by its poorly predicted state puts it farther from its canonical
+    place (0.33 NOCS units) than one constant point per part would (0.19)."""
     posed_targets: bool = True
     """Also train stage 2 on the first view's articulation: the canonical points re-posed with
     that view's joint estimates must give the posed shape (the paper's network re-posing)."""
@@ -228,9 +235,11 @@ class StrobeNetConfig:
 
     @property
     def head_channels(self) -> dict[str, int]:
-        """Output channels of stage 1, in order: nocs 3, mask 1, parts P + 1, per joint 7, features C."""
-        return {"nocs": 3, "mask": 1, "parts": self.num_parts + 1, "joints": 7 * self.num_joints,
-                "features": self.feature_channels}
+        """Output channels of stage 1, in order: nocs 3, mask 1, parts P + 1, per joint 7, features C,
+        then naocs 3 with :attr:`naocs_head`."""
+        channels = {"nocs": 3, "mask": 1, "parts": self.num_parts + 1, "joints": 7 * self.num_joints,
+                    "features": self.feature_channels}
+        return channels | {"naocs": 3} if self.naocs_head else channels
 
     @property
     def grid_box(self) -> tuple[tuple[float, ...], tuple[float, ...]]:

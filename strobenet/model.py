@@ -5,7 +5,8 @@
 1. :class:`strobenet.network.SegNet` per view (shared weights): NOCS, mask, parts, joint
    votes with confidences, C features.
 2. Joint aggregation (:func:`strobenet.canonicalize.aggregate_votes`), then articulation
-   canonicalisation of every foreground pixel's NOCS point (:func:`canonicalize`).
+   canonicalisation of every foreground pixel's NOCS point (:func:`canonicalize`), or a NAOCS
+   head's canonical points (``naocs_head``).
 3. The union over views (any number, order-free) averaged into a grid
    (:func:`strobenet.ifnet.voxelize`), and :class:`strobenet.ifnet.IFNet` -> occupancy.
 
@@ -122,10 +123,18 @@ class StrobeNet(nn.Module):
 
     def canonical_points(self, out: Stage1Output, part_weights: torch.Tensor, pivot: torch.Tensor,
                          motion: torch.Tensor) -> torch.Tensor:
-        """Every pixel's NOCS point moved to the canonical articulation: (B, Q, H*W, 3).
+        """Every pixel's point at the canonical articulation: (B, Q, H*W, 3), the NAOCS head's
+        with ``naocs_head``, else its NOCS point moved back by the joint votes.
 
         part_weights (B, Q, H*W, P); pivot, motion (B, Q, J, 3) aggregated per view."""
-        points = out.nocs.flatten(-2).transpose(-1, -2)  # (B, Q, HW, 3)
+        if out.naocs is not None:
+            return out.naocs.flatten(-2).transpose(-1, -2)
+        return self.unarticulated(out, part_weights, pivot, motion)
+
+    def unarticulated(self, out: Stage1Output, part_weights: torch.Tensor, pivot: torch.Tensor,
+                      motion: torch.Tensor) -> torch.Tensor:
+        """Every pixel's NOCS point moved back to the canonical articulation by the joint votes."""
+        points = out.nocs.flatten(-2).transpose(-1, -2)  # (..., HW, 3)
         return canonicalize(self.kinematics, points, part_weights, pivot, motion)
 
     def grid(self, points: torch.Tensor, weights: torch.Tensor, features: torch.Tensor | None,
@@ -173,12 +182,15 @@ class StrobeNet(nn.Module):
         losses["consistency"] = L.consistency_loss(self._canonical_frame_pivots(pivot, motion), motion,
                                                    batch["pose_index"])
         probs = torch.softmax(out.part_logits, dim=2).flatten(-2).transpose(-1, -2)[..., 1:]  # (B, Q, HW, P)
-        canonical = self.canonical_points(out, probs, pivot, motion)
+        canonical = self.unarticulated(out, probs, pivot, motion)  # (trains the votes, with or without a NAOCS head)
         b, q, _, h, w = out.nocs.shape
         losses["canonical"] = L.canonical_loss(canonical.transpose(-1, -2).reshape(b, q, 3, h, w),
                                                batch["naocs"], fg)
         weights = {"nocs": c.w_nocs, "mask": c.w_mask, "part": c.w_part, "pivot": c.w_pivot,
                    "motion": c.w_motion, "consistency": c.w_consistency, "canonical": c.w_canonical}
+        if out.naocs is not None:
+            losses["naocs"] = L.nocs_loss(out.naocs, batch["naocs"], fg)
+            weights["naocs"] = c.w_nocs
         if self.stage == 2:
             point_weights, hard = self._foreground_and_parts(out)
             occupancy = self._occupancy_losses(out, point_weights, hard, pivot, motion, batch,
@@ -276,8 +288,7 @@ class StrobeNet(nn.Module):
         pivot, motion = aggregate_votes(out.pivot, out.motion, out.confidence, fg.to(rgb.dtype))
         ids = out.part_logits[:, 1:].argmax(dim=1) + 1  # (Q, H, W)
         weights = part_weights_from_ids(ids.flatten(-2), self.config.num_parts, rgb.dtype)
-        points = out.nocs.flatten(-2).transpose(-1, -2)  # (Q, HW, 3)
-        canonical = canonicalize(self.kinematics, points, weights, pivot, motion)
+        canonical = self.canonical_points(out, weights, pivot, motion)
         keep = fg.flatten(-2)
         views = torch.arange(q, device=rgb.device)[:, None].expand(q, h * w)
         joints = canonical_joints(self.kinematics, pivot, motion, self.axis_prior)

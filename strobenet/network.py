@@ -50,7 +50,8 @@ class Stage1Output:
 
     nocs (..., 3, H, W) NOCS frame; mask_logit (..., H, W); part_logits (..., P + 1, H, W);
     pivot, motion (..., J, 3, H, W) NOCS frame; confidence (..., J, H, W) logits;
-    features (..., C, H, W).
+    features (..., C, H, W); naocs (..., 3, H, W) canonical articulation, or None without a
+    NAOCS head.
     """
 
     nocs: torch.Tensor
@@ -60,13 +61,15 @@ class Stage1Output:
     motion: torch.Tensor
     confidence: torch.Tensor
     features: torch.Tensor
+    naocs: torch.Tensor | None = None
 
     def reshape(self, *lead: int) -> Stage1Output:
         """The same predictions with the leading (image) dimension reshaped to ``lead``."""
         def r(t: torch.Tensor, trailing: int) -> torch.Tensor:
             return t.reshape(*lead, *t.shape[t.dim() - trailing:])
         return Stage1Output(r(self.nocs, 3), r(self.mask_logit, 2), r(self.part_logits, 3), r(self.pivot, 4),
-                            r(self.motion, 4), r(self.confidence, 3), r(self.features, 3))
+                            r(self.motion, 4), r(self.confidence, 3), r(self.features, 3),
+                            None if self.naocs is None else r(self.naocs, 3))
 
 
 class SegNet(nn.Module):
@@ -88,9 +91,9 @@ class SegNet(nn.Module):
         self.decoders = nn.ModuleList(_conv_block(2 * widths[i], widths[i], count, norm)
                                       for i in range(len(widths) - 2, -1, -1))
         self.head = nn.Conv2d(widths[0], sum(config.head_channels.values()), 1)
-        low, high = config.category.posed_volume
-        self.register_buffer("nocs_low", torch.tensor(low, dtype=torch.float32), persistent=False)
-        self.register_buffer("nocs_high", torch.tensor(high, dtype=torch.float32), persistent=False)
+        for name, (low, high) in (("nocs", config.category.posed_volume), ("naocs", config.category.canonical_volume)):
+            self.register_buffer(f"{name}_low", torch.tensor(low, dtype=torch.float32), persistent=False)
+            self.register_buffer(f"{name}_high", torch.tensor(high, dtype=torch.float32), persistent=False)
 
     def forward(self, images: torch.Tensor) -> Stage1Output:
         if images.dim() != 4 or images.shape[1] != 3:
@@ -114,16 +117,21 @@ class SegNet(nn.Module):
         """(N, sum(head_channels), H, W) -> :class:`Stage1Output`."""
         n, _, h, w = out.shape
         sizes = self.config.head_channels
-        nocs, mask, parts, joints, features = torch.split(out, list(sizes.values()), dim=1)
-        low, high = self.nocs_low.view(1, 3, 1, 1), self.nocs_high.view(1, 3, 1, 1)
-        joints = joints.reshape(n, self.config.num_joints, 7, h, w)
+        heads = dict(zip(sizes, torch.split(out, list(sizes.values()), dim=1), strict=True))
+        joints = heads["joints"].reshape(n, self.config.num_joints, 7, h, w)
         centre = torch.tensor([0.5, 0.5, 0.5], dtype=out.dtype, device=out.device).view(1, 1, 3, 1, 1)
         return Stage1Output(
-            nocs=low + (high - low) * torch.sigmoid(nocs),
-            mask_logit=mask[:, 0],
-            part_logits=parts,
+            nocs=self._squash(heads["nocs"], "nocs"),
+            mask_logit=heads["mask"][:, 0],
+            part_logits=heads["parts"],
             pivot=joints[:, :, 0:3] + centre,
             motion=joints[:, :, 3:6],
             confidence=joints[:, :, 6],
-            features=features,
+            features=heads["features"],
+            naocs=self._squash(heads["naocs"], "naocs") if "naocs" in heads else None,
         )
+
+    def _squash(self, logits: torch.Tensor, volume: str) -> torch.Tensor:
+        """(N, 3, H, W) logits -> points inside the ``volume``'s box (nocs: posed, naocs: canonical)."""
+        low, high = (getattr(self, f"{volume}_{end}").view(1, 3, 1, 1) for end in ("low", "high"))
+        return low + (high - low) * torch.sigmoid(logits)

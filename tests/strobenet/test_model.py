@@ -112,6 +112,39 @@ def test_ablations_change_the_loss_and_the_grid(laptop_spec, batch):
     assert torch.isclose(on_object["part"], expected) and not torch.isclose(on_object["part"], a["part"])
 
 
+def test_a_naocs_head_gives_stage_two_its_canonical_points(laptop_spec, batch, tiny_dataset):
+    """With ``naocs_head`` the head has 3 more channels, trained by their own loss against the true
+    NAOCS, and the canonical points of the union (training and inference) are that head's, not the
+    NOCS moved back by the votes; the other heads' channels keep their places."""
+    torch.manual_seed(0)
+    model = StrobeNet(tiny_config(laptop_spec, naocs_head=True))
+    plain = tiny_config(laptop_spec)
+    assert model.stage1.head.out_channels == sum(plain.head_channels.values()) + 3
+    losses = model(batch)
+    out = model.lift(batch["rgb"])
+    assert torch.isclose(losses["naocs"], L.nocs_loss(out.naocs, batch["naocs"], batch["mask"]))
+    low, high = (torch.tensor(v) for v in laptop_spec.canonical_volume)
+    assert (out.naocs >= low.view(3, 1, 1)).all() and (out.naocs <= high.view(3, 1, 1)).all()
+    model.zero_grad()
+    losses["naocs"].backward()
+    grad = model.stage1.head.weight.grad.abs().sum(dim=(1, 2, 3))
+    assert (grad[-3:] > 0).all() and (grad[:3] == 0).all(), "the NAOCS loss must train the NAOCS channels only"
+    with torch.no_grad():  # every NAOCS point to one corner: only the union's grid changes
+        model.stage1.head.bias[-3:] += 50.0
+        moved = model(batch)
+    assert torch.isclose(moved["canonical"], losses["canonical"])
+    assert not torch.isclose(moved["occ_canonical"], losses["occ_canonical"]), "stage 2 must see the NAOCS points"
+    with torch.no_grad():
+        model.stage1.head.bias[-3:] -= 50.0
+
+    data = StrobeNetDataset(tiny_dataset, "laptop", "test", 2, (24, 32), occupancy_points=None, deterministic=True)
+    rgb = torch.from_numpy(data[0]["rgb"])
+    model.eval()
+    inference = model.infer(rgb, masks=torch.ones(rgb.shape[0], 24, 32))
+    naocs = model.lift(rgb[None]).naocs[0].flatten(-2).transpose(-1, -2).reshape(-1, 3)
+    assert torch.allclose(inference.points, naocs)
+
+
 @pytest.fixture(scope="module")
 def trained_tiny(laptop_spec, batch):
     """A tiny model fitted for a few steps, so that it predicts some foreground."""
