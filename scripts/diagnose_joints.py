@@ -11,8 +11,11 @@ that cannot see the joint does) with their correlation, and the error of the per
 the moving part's pixels and on the rest of the object; and, for joints on the base, the state
 read off the geometry instead of the votes: the one rotation (slide) about the true axis that best
 moves the part's true canonical (NAOCS) points onto their predicted NOCS (`fit_joint_value`), which
-says whether the NOCS head carries the state the vote head misses. A diagnostic behind the benchmark README's eyeglasses note, not a benchmark
-metric.
+says whether the NOCS head carries the state the vote head misses. Per part, last: how far the
+canonical points stage 2 is given lie from their true canonical (NAOCS) place on the part's true
+pixels (the model's parts and joints, or its NAOCS head), beside one constant point per part (the
+mean of the part's true NAOCS points over the items shown). A diagnostic behind the benchmark
+README's eyeglasses notes, not a benchmark metric.
 """
 
 from __future__ import annotations
@@ -36,7 +39,7 @@ def main(model_path, data, category, samples):
 
     from datagen.reader import open_dataset
     from strobenet.api import load_model
-    from strobenet.canonicalize import aggregate_votes, fit_joint_value
+    from strobenet.canonicalize import aggregate_votes, fit_joint_value, part_weights_from_ids
     from strobenet.data import StrobeNetDataset
     from strobenet.published import published_model
 
@@ -50,6 +53,7 @@ def main(model_path, data, category, samples):
     parts = len(spec.parts)
     cover, part_iou, object_iou = [], [[] for _ in range(parts)], [[] for _ in range(parts)]
     values, truths, pixel_errors = [], [], {j.name: ([], []) for j in spec.joints}
+    canonical_errors, true_canonical = [[] for _ in range(parts)], [[] for _ in range(parts)]
     geometric = {j.name: ([], []) for j in spec.joints if j.parent == 1}  # (read off the NOCS, truth)
     for index in sorted({int(i * items.num_items / samples) for i in range(samples)}):
         item = items[index]
@@ -68,7 +72,14 @@ def main(model_path, data, category, samples):
         axis = torch.from_numpy(item["joint_axis"])  # (Q, J, 3)
         value = torch.from_numpy(item["joint_value"])  # (Q, J) relative to canonical
         foreground = (torch.sigmoid(out.mask_logit) > 0.5).float()
-        _, motion = aggregate_votes(out.pivot, out.motion, out.confidence, foreground)
+        pivot, motion = aggregate_votes(out.pivot, out.motion, out.confidence, foreground)
+        weights = part_weights_from_ids(out.part_logits[:, 1:].argmax(1).flatten(-2) + 1, parts, torch.float32)
+        canonical = model.canonical_points(out, weights, pivot, motion)  # (Q, HW, 3), what stage 2 is given
+        naocs_map = torch.from_numpy(item["naocs"]).float().flatten(-2).transpose(-1, -2)
+        for p in range(1, parts + 1):
+            on = truth_parts.flatten(-2) == p
+            canonical_errors[p - 1].append((canonical[on] - naocs_map[on]).norm(dim=-1))
+            true_canonical[p - 1].append(naocs_map[on])
         values.append((motion * axis).sum(-1).numpy())  # each view's state along the true axis
         truths.append(value.numpy())
         for k, joint in enumerate(spec.joints):
@@ -109,6 +120,12 @@ def main(model_path, data, category, samples):
             click.echo(f"    read off the predicted NOCS (against the true canonical part, {len(read)} views): "
                        f"state error {np.abs(read - truth).mean() * scale:.2f} {unit}, correlation with the "
                        f"truth {np.corrcoef(read, truth)[0, 1]:.3f}")
+    source = "its NAOCS head" if model.config.naocs_head else "its NOCS moved by its parts and joints"
+    for p, name in enumerate(spec.parts):
+        truth = torch.cat(true_canonical[p])
+        constant = (truth - truth.mean(0)).norm(dim=-1).mean()
+        click.echo(f"  canonical points of part {name} ({source}): {float(torch.cat(canonical_errors[p]).mean()):.4f} "
+                   f"NOCS units from their true place (one constant point per part: {float(constant):.4f})")
 
 
 if __name__ == "__main__":

@@ -1,5 +1,6 @@
 """scripts/diagnose_joints.py: per-part pixel shares and mask IoUs, and each joint's state error
-beside a constant at the truth's mean; runs on a smoke model."""
+beside a constant at the truth's mean, and the canonical points' error per part beside one constant
+point per part; runs on a smoke model."""
 
 import math
 import re
@@ -36,3 +37,10 @@ def test_it_reports_parts_and_joints_and_the_constant_is_the_truths_spread(smoke
                              r"error (\d+\.\d\d) deg, correlation with the truth (-?\d\.\d{3}|nan)", result.output)
     lid_views = sum(int((items[i]["part_ids"][q] == 2).sum() >= 2) for i in picked for q in range(2))
     assert int(read_off[0]) == lid_views > 0 and 0 <= float(read_off[1]) <= 180
+    canonical = re.findall(r"canonical points of part (\w+) \(its NOCS moved by its parts and joints\): (\d\.\d{4}) "
+                           r"NOCS units from their true place \(one constant point per part: (\d\.\d{4})\)", result.output)
+    assert [name for name, *_ in canonical] == ["base", "lid"]
+    for p, (_, error, constant) in enumerate(canonical, start=1):
+        true_points = np.concatenate([items[i]["naocs"].transpose(0, 2, 3, 1)[items[i]["part_ids"] == p] for i in picked])
+        spread = np.linalg.norm(true_points - true_points.mean(0), axis=1).mean()
+        assert abs(float(constant) - spread) < 6e-4 and 0 < float(error) < 2
