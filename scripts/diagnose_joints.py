@@ -11,7 +11,9 @@ that cannot see the joint does) with their correlation, and the error of the per
 the moving part's pixels and on the rest of the object; and, for joints on the base, the state
 read off the geometry instead of the votes: the one rotation (slide) about the true axis that best
 moves the part's true canonical (NAOCS) points onto their predicted NOCS (`fit_joint_value`), which
-says whether the NOCS head carries the state the vote head misses. Per part, last: how far the
+says whether the NOCS head carries the state the vote head misses; with a NAOCS head (``naocs_head``)
+also the same fit between the two heads' predictions on the part's predicted pixels (a state with
+no true canonical part: only the hinge is given). Per part, last: how far the
 canonical points stage 2 is given lie from their true canonical (NAOCS) place on the part's true
 pixels (the model's parts and joints, or its NAOCS head), beside one constant point per part (the
 mean of the part's true NAOCS points over the items shown). A diagnostic behind the benchmark
@@ -55,6 +57,7 @@ def main(model_path, data, category, samples):
     values, truths, pixel_errors = [], [], {j.name: ([], []) for j in spec.joints}
     canonical_errors, true_canonical = [[] for _ in range(parts)], [[] for _ in range(parts)]
     geometric = {j.name: ([], []) for j in spec.joints if j.parent == 1}  # (read off the NOCS, truth)
+    both_heads = {name: ([], []) for name in geometric}  # (read off the NAOCS and NOCS heads, truth)
     for index in sorted({int(i * items.num_items / samples) for i in range(samples)}):
         item = items[index]
         rgb = torch.from_numpy(item["rgb"])
@@ -97,6 +100,12 @@ def main(model_path, data, category, samples):
                                         torch.from_numpy(item["joint_pivot"][q, k]).float())
                 geometric[joint.name][0].append(float(state))
                 geometric[joint.name][1].append(float(value[q, k]))
+                predicted = on_object[q] == joint.child
+                if out.naocs is not None and predicted.sum() >= 2:
+                    state = fit_joint_value(joint.type, out.naocs[q][:, predicted].T, out.nocs[q][:, predicted].T,
+                                            axis[q, k].float(), torch.from_numpy(item["joint_pivot"][q, k]).float())
+                    both_heads[joint.name][0].append(float(state))
+                    both_heads[joint.name][1].append(float(value[q, k]))
     share = np.mean(cover, axis=0)
     height, width = model.config.image_size
     click.echo(f"{category}: {len(cover)} items x 2 views at {width}x{height}; the object covers "
@@ -120,6 +129,11 @@ def main(model_path, data, category, samples):
             click.echo(f"    read off the predicted NOCS (against the true canonical part, {len(read)} views): "
                        f"state error {np.abs(read - truth).mean() * scale:.2f} {unit}, correlation with the "
                        f"truth {np.corrcoef(read, truth)[0, 1]:.3f}")
+        if model.config.naocs_head and joint.name in both_heads:
+            read, truth = (np.array(v) for v in both_heads[joint.name])
+            click.echo(f"    read off the NAOCS and NOCS heads (on the part's predicted pixels among the object's, "
+                       f"the true hinge, {len(read)} views): state error {np.abs(read - truth).mean() * scale:.2f} "
+                       f"{unit}, correlation with the truth {np.corrcoef(read, truth)[0, 1]:.3f}")
     source = "its NAOCS head" if model.config.naocs_head else "its NOCS moved by its parts and joints"
     for p, name in enumerate(spec.parts):
         truth = torch.cat(true_canonical[p])

@@ -6,6 +6,7 @@ import math
 import re
 
 import numpy as np
+import torch
 from click.testing import CliRunner
 
 from tests.script_loader import load_script
@@ -44,3 +45,18 @@ def test_it_reports_parts_and_joints_and_the_constant_is_the_truths_spread(smoke
         true_points = np.concatenate([items[i]["naocs"].transpose(0, 2, 3, 1)[items[i]["part_ids"] == p] for i in picked])
         spread = np.linalg.norm(true_points - true_points.mean(0), axis=1).mean()
         assert abs(float(constant) - spread) < 6e-4 and 0 < float(error) < 2
+
+
+def test_with_a_naocs_head_the_state_is_also_read_off_the_two_heads(tiny_dataset, tmp_path):
+    from strobenet.train import train_strobenet
+
+    torch.manual_seed(0)
+    run = tmp_path / "naocs"
+    train_strobenet(tiny_dataset, "laptop", 2, "smoke", run, progress=False, log=lambda s: None,
+                    overrides={"model.naocs_head": True})
+    result = CliRunner().invoke(load_script("diagnose_joints").main, ["--model", str(run), "--data",
+                                                                     str(tiny_dataset), "--samples", "3"])
+    assert result.exit_code == 0, result.output
+    assert re.search(r"read off the NAOCS and NOCS heads \(on the part's predicted pixels among the object's, the "
+                     r"true hinge, \d+ views\): state error (\d+\.\d\d|nan) deg", result.output), result.output
+    assert len(re.findall(r"canonical points of part \w+ \(its NAOCS head\)", result.output)) == 2
