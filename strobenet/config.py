@@ -156,9 +156,10 @@ class StrobeNetConfig:
     """Stage 1 also predicts each pixel's point at the canonical articulation (a NAOCS map, as
     ANCSH does; loss L1-style like NOCS, weight ``w_nocs``), and the canonical points stage 2 sees
     are those instead of the NOCS points moved back by the joint votes (not in the paper). The
-    votes still re-pose the shape. Measured on eyeglasses (benchmark README): moving a thin
-    temple's poorly predicted NOCS by its poorly predicted state puts it farther from its canonical
-    place (0.33 NOCS units) than one constant point per part would (0.19)."""
+    votes still re-pose the shape. Off in every profile. Measured on eyeglasses (benchmark README):
+    moving a thin temple's NOCS back by a poorly predicted part and state puts it farther from its
+    canonical place (0.32 NOCS units) than one constant point per part would (0.19); the head
+    gave 0.28, and a full ``cpu`` fit with it CD x1000 7.42 / IoU 8.42% against 4.35 / 6.45."""
     posed_targets: bool = True
     """Also train stage 2 on the first view's articulation: the canonical points re-posed with
     that view's joint estimates must give the posed shape (the paper's network re-posing)."""
