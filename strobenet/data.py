@@ -86,8 +86,12 @@ def object_fill(masks: torch.Tensor, aspect: float) -> torch.Tensor:
     bounding-box height / H and width / (H * ``aspect``), i.e. of a frame of aspect ``aspect`` (w / h)
     and the image's height (NaN for an empty mask). Training renders centre the object; the median
     of this over a training set is how large a photo's object must be made to look as they do."""
-    boxes = mask_boxes(masks)
-    return torch.maximum(boxes[:, 2], boxes[:, 3] / aspect) / masks.shape[1]
+    return _box_fill(mask_boxes(masks), aspect, masks.shape[1])
+
+
+def _box_fill(boxes: torch.Tensor, aspect: float, height: int) -> torch.Tensor:
+    """(N, 4) boxes -> (N,) the larger of box height / ``height`` and width / (``height`` * aspect)."""
+    return torch.maximum(boxes[:, 2], boxes[:, 3] / aspect) / height
 
 
 def object_windows(masks: torch.Tensor, size: tuple[int, int], fill: float) -> torch.Tensor:
@@ -102,8 +106,8 @@ def object_windows(masks: torch.Tensor, size: tuple[int, int], fill: float) -> t
     _, height, width = masks.shape
     aspect = size[1] / size[0]
     out = []
-    for (top, left, box_h, box_w), share in zip(mask_boxes(masks).tolist(), object_fill(masks, aspect).tolist(),
-                                               strict=True):
+    boxes = mask_boxes(masks)
+    for (top, left, box_h, box_w), share in zip(boxes.tolist(), _box_fill(boxes, aspect, height).tolist(), strict=True):
         if math.isnan(share):
             h, cy, cx = min(height, width / aspect), height / 2, width / 2
         else:
