@@ -101,6 +101,15 @@ class OccNetProfile:
             raise ValueError(f"occnet profile {name!r}: unknown field(s) {unknown}; valid fields are {sorted(known)}")
         return cls(**data)
 
+    def override(self, options: dict) -> OccNetProfile:
+        """This profile with ``options`` set (``{"lr": 3e-4}``, as ``--set lr=3e-4``); unknown fields
+        are refused, naming the valid ones."""
+        known = {f.name for f in fields(self)}
+        unknown = sorted(set(options) - known)
+        if unknown:
+            raise ValueError(f"occnet profile: unknown field(s) {unknown} in --set; valid fields are {sorted(known)}")
+        return replace(self, **options)
+
     def to_dict(self) -> dict:
         data = asdict(self)
         data["image_size"], data["betas"] = list(self.image_size), list(self.betas)
@@ -239,9 +248,11 @@ def calibrate_checkpoint(checkpoint: Path, dataset, category: str, profile: OccN
 @click.option("--pretrained", type=click.Path(exists=True, dir_okay=False), default=None,
               help="A torchvision resnet18 state dict (.pth) to start the encoder from.")
 @click.option("--seed", type=click.IntRange(min=0), default=None, help="Seed [default: the profile's].")
+@click.option("--set", "options", multiple=True, metavar="FIELD=VALUE",
+              help="Override a profile field (repeatable; values as JSON: --set lr=3e-4 --set steps=2000).")
 @click.option("--progress/--no-progress", default=True, show_default=True)
 @user_errors
-def main(method, data, category, num_views, profile, out, resume, pretrained, seed, progress):
+def main(method, data, category, num_views, profile, out, resume, pretrained, seed, options, progress):
     """Train OccNet-C or OccNet-F for a fixed number of views.
 
     \b
@@ -250,10 +261,15 @@ def main(method, data, category, num_views, profile, out, resume, pretrained, se
       python -m baselines.train --method occnet-f --data data/laptop --category laptop --views 1 \\
           --profile smoke --out runs/f1_smoke
       python -m baselines.train ... --out runs/c2 --resume
+      python -m baselines.train ... --set lr=3e-4 --set steps=6000 --out runs/c2_lr
     """
+    from datagen.cli_common import parse_assignments
+
     passive_openmp()
+    overrides = parse_assignments(options, "--set")
+    settings = OccNetProfile.load(profile, num_views).override(overrides) if overrides else None
     result = train_occnet(OccNetRun(method, data, category, num_views, profile, pretrained, seed), out,
-                          resume=resume, progress=progress)
+                          resume=resume, progress=progress, profile=settings)
     if result.checkpoint is not None:  # under torchrun, rank 0 alone reports
         click.echo(f"{method}: {result.steps} steps in {result.seconds:.1f} s, last loss "
                    f"{result.last_losses.get('loss', float('nan')):.4f}; checkpoint {result.checkpoint}")

@@ -38,7 +38,7 @@ import os
 import shutil
 import subprocess
 import sys
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import ClassVar
 
@@ -93,6 +93,42 @@ def train_under_torchrun(module: str, args: list[str], processes: int, log_path:
                            f"{log_path} ends with: " + " | ".join(tail))
 
 
+def with_assignments(settings: dict, assignments: dict) -> dict:
+    """A copy of profile ``settings`` with ``assignments`` set: ``lr`` a field, ``model.X`` field X
+    of its ``[model]`` table (the form of the packages' ``--set``)."""
+    out = {key: dict(value) if isinstance(value, dict) else value for key, value in settings.items()}
+    for key, value in assignments.items():
+        table, dot, name = key.partition(".")
+        if dot and table == "model":
+            out.setdefault("model", {})[name] = value
+        elif dot:
+            raise ValueError(f"--set {key}: only [model] fields are set by a dotted name (model.<field>)")
+        else:
+            out[key] = value
+    return out
+
+
+def settings_changes(base: dict, settings: dict) -> dict:
+    """The assignments (:func:`with_assignments`' form) that make profile ``base`` into ``settings``."""
+    normal = lambda value: json.loads(json.dumps(value))  # noqa: E731  tuples and lists alike
+    changes = {}
+    for key in settings:
+        if key == "model" and isinstance(settings[key], dict):
+            model = base.get("model", {})
+            changes.update({f"model.{name}": value for name, value in settings[key].items()
+                            if name not in model or normal(model[name]) != normal(value)})
+        elif key not in base or normal(base[key]) != normal(settings[key]):
+            changes[key] = settings[key]
+    if set(base) - set(settings) or set(base.get("model", {})) - set(settings.get("model", {})):
+        raise ValueError("settings lack fields of their profile file: they were not made from it by --set")
+    return changes
+
+
+def set_arguments(assignments: dict) -> list[str]:
+    """``assignments`` as a package command's ``--set FIELD=VALUE`` arguments (values as JSON)."""
+    return [arg for key, value in assignments.items() for arg in ("--set", f"{key}={json.dumps(value)}")]
+
+
 @dataclass(frozen=True)
 class AdapterConfig:
     """Adapters have no options of their own: the package's profile file named by ``--profile``
@@ -111,6 +147,8 @@ class PackageAdapter(Method):
     issue: ClassVar[str] = ""
     #: The folder of the package's profiles under manifests/profiles/.
     profile_package: ClassVar[str] = ""
+    #: Profile fields applied to a finished fit, not part of its training (nor of its key).
+    after_fit_settings: ClassVar[tuple[str, ...]] = ()
     config_class = AdapterConfig
 
     def __init__(self) -> None:
@@ -118,10 +156,35 @@ class PackageAdapter(Method):
         self.setting = "canonical"
 
     def make_config(self, profile: str, overrides: dict | None = None, views: int | None = None):
-        # settings as the package's trainer reads them for a fit on `views` views (its [by_views.N])
+        """The config of a fit on ``views`` views: ``settings`` as the package's trainer reads the
+        profile for it (its ``[by_views.N]`` applied). ``overrides``: this config's fields
+        (``profile``, ``settings``) and profile fields (``lr``, ``model.naocs_head``: a ``[model]``
+        field), which are set in ``settings`` and checked by the package (``--set`` of ``benchmark
+        run``: a new fit, trained with the package's own ``--set``)."""
         values = {"profile": profile, **(overrides or {})}
+        own = {f.name for f in fields(AdapterConfig)}
+        assignments = {key: values.pop(key) for key in list(values) if key not in own}
         values.setdefault("settings", load_profile(self.profile_package, values["profile"], views))
+        if assignments:
+            values["settings"] = with_assignments(values["settings"], assignments)
+            try:
+                self.check_settings(values["profile"], values["settings"])
+            except ValueError as error:
+                raise ValueError(f"method {self.name!r}, --set {', '.join(assignments)}: {error}") from error
         return make_dataclass_config(AdapterConfig, values, self.name)
+
+    def check_settings(self, profile: str, settings: dict) -> None:
+        """Raise ValueError naming the field unless the package's trainer accepts ``settings``
+        (profile fields set with ``--set``); a package without a ``--set`` refuses them all."""
+        raise ValueError(f"the {self.profile_package or self.name} trainer takes no profile overrides")
+
+    def trainer_overrides(self, config: AdapterConfig, views: int) -> dict:
+        """The profile fields ``config`` trains with other than its profile file's (what ``--set``
+        changed), as the package's ``--set`` takes them: ``{"lr": 3e-4, "model.naocs_head": True}``.
+        Fields applied after the fit (``after_fit_settings``) are left out: they do not train."""
+        return {key: value for key, value in settings_changes(
+            load_profile(self.profile_package, config.profile, views), config.settings).items()
+            if key not in self.after_fit_settings}
 
     @classmethod
     def entry(cls, module_name: str, attribute: str):
@@ -164,14 +227,19 @@ class StrobeNetAdapter(PackageAdapter):
     predicts_parts = True
     description = "StrobeNet (ICCV 2021), any number of views"
     imports_models = True
+    after_fit_settings = STROBENET_AFTER_FIT
+
+    def check_settings(self, profile: str, settings: dict) -> None:
+        self.entry("strobenet.config", "Profile").from_dict(profile, settings).check_model_fields()
 
     def fit(self, train_data: TrainData, config: AdapterConfig, out_dir: Path) -> None:
         train = self.entry("strobenet.train", "train_strobenet")
         out = Path(out_dir) / MODEL_FOLDER
+        overrides = self.trainer_overrides(config, train_data.views)
         if train_data.processes > 1:
             args = ["--data", str(train_data.dataset.root), "--category", train_data.category,
                     "--views", str(train_data.views), "--profile", config.profile, "--out", str(out),
-                    "--seed", str(train_data.seed), "--no-progress"]
+                    "--seed", str(train_data.seed), "--no-progress", *set_arguments(overrides)]
             args += ["--ablation", train_data.ablation] if train_data.ablation else []
             args += ["--resume"] if self._resume(out) else []
             train_under_torchrun("strobenet.train", args, train_data.processes, Path(out_dir) / TORCHRUN_LOG,
@@ -180,7 +248,7 @@ class StrobeNetAdapter(PackageAdapter):
             return
         summary = train(train_data.dataset.root, train_data.category, train_data.views, config.profile, out,
                         resume=self._resume(out), progress=False, seed=train_data.seed, ablation=train_data.ablation,
-                        log=lambda line: None)
+                        log=lambda line: None, **({"overrides": overrides} if overrides else {}))
         self.model = self.entry("strobenet.api", "load_model")(getattr(summary, "model", out))
         self.setting = train_data.setting
 
@@ -203,7 +271,8 @@ class StrobeNetAdapter(PackageAdapter):
         self.entry("strobenet.api", "check_trained_as")(
             model, source, profile=config.profile, settings=config.settings, category=train_data.category,
             data_config_hash=train_data.dataset.config_hash, views=train_data.views, seed=train_data.seed,
-            ablation=train_data.ablation, ignore=STROBENET_AFTER_FIT)
+            ablation=train_data.ablation, ignore=STROBENET_AFTER_FIT,
+            overrides=self.trainer_overrides(config, train_data.views))
         target = Path(out_dir) / MODEL_FOLDER / "model.pt"
         target.parent.mkdir(parents=True, exist_ok=True)
         partial = target.with_name(f".{target.name}.tmp-{os.getpid()}")
@@ -288,19 +357,27 @@ class OccNetAdapter(PackageAdapter):
     def _checkpoint(self, out_dir: Path) -> Path:
         return Path(out_dir) / MODEL_FOLDER / "checkpoint.pt"
 
+    def check_settings(self, profile: str, settings: dict) -> None:
+        profile_class = self.entry("baselines.train", "OccNetProfile")
+        profile_class().override(settings)
+
     def fit(self, train_data: TrainData, config: AdapterConfig, out_dir: Path) -> None:
         train = self.entry("baselines.train", "train_occnet")
         run = self.entry("baselines.train", "OccNetRun")(
             method=self.name, data=str(train_data.dataset.root), category=train_data.category,
             num_views=train_data.views, profile=config.profile, seed=train_data.seed)
         out = Path(out_dir) / MODEL_FOLDER
+        overrides = self.trainer_overrides(config, train_data.views)
         if train_data.processes > 1:
             args = ["--method", self.name, "--data", str(train_data.dataset.root), "--category", train_data.category,
                     "--views", str(train_data.views), "--profile", config.profile, "--out", str(out),
-                    "--seed", str(train_data.seed), "--no-progress"]
+                    "--seed", str(train_data.seed), "--no-progress", *set_arguments(overrides)]
             args += ["--resume"] if self._resume(out) else []
             train_under_torchrun("baselines.train", args, train_data.processes, Path(out_dir) / TORCHRUN_LOG,
                                  train_data.inherited_fds)
+        elif overrides:
+            profile = self.entry("baselines.train", "OccNetProfile").load(config.profile, train_data.views)
+            train(run, out, resume=self._resume(out), progress=False, profile=profile.override(overrides))
         else:
             train(run, out, resume=self._resume(out), progress=False)
         self.load(train_data, config, out_dir)

@@ -215,7 +215,10 @@ def _options_option(ctx, param, values):
               help="The fit's seed (weights, batches, training draws); the data and the evaluation's "
                    "samples stay the same for every seed, and the leaderboard shows mean ± std over seeds.")
 @click.option("--set", "options", multiple=True, metavar="FIELD=VALUE", callback=_options_option,
-              help="Override a field of the method's config (repeatable).")
+              help="Override a field of the method's config or of its training profile, values as JSON "
+                   "(repeatable): --set lr=3e-4, --set model.naocs_head=true (StrobeNet's [model] fields). A "
+                   "changed profile field is a new fit, trained with the package's own --set; its report "
+                   "records the settings (send such runs to their own --reports).")
 @click.option("--reports", type=click.Path(file_okay=False, path_type=Path), default=Path("reports"),
               show_default=True, help="Run reports (runs/), leaderboard.json, gallery/.")
 @click.option("--runs", type=click.Path(file_okay=False, path_type=Path), default=Path("runs/benchmark"),
@@ -253,6 +256,8 @@ def run(method, category, setting, views, eval_views, profile, data, eval_data, 
       benchmark run --method strobenet --views 2 --profile cpu --category laptop --train-processes 2
       benchmark run --method strobenet --views 2 --profile cpu --category laptop --eval-data data/real-laptops
       benchmark run --method strobenet --views 2 --profile cpu --category laptop --model laptop   # no training
+      benchmark run --method strobenet --views 2 --profile cpu --category eyeglasses \
+          --set model.naocs_head=true --reports reports/naocs   # an experiment: one profile field changed
     """
     from benchmark.harness import RunConfig, run_benchmark
     from benchmark.methods import MethodUnavailableError

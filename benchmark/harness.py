@@ -547,6 +547,8 @@ def check_method_options(cls: type[Method], config: RunConfig) -> tuple[int | No
         if count is not None and (isinstance(count, bool) or not isinstance(count, int) or count < 1):
             raise ValueError(f"view counts must be integers >= 1, got {count!r}")
     eval_views = tuple(config.eval_views) if config.eval_views else ((views,) if views else (1,))
+    if config.method_options:  # a bad --set is refused before any data is read or rendered
+        cls().make_config(config.profile, config.method_options, views)
     return views, eval_views
 
 

@@ -81,11 +81,12 @@ def load_model(checkpoint: str | Path, device: str | torch.device = "cpu") -> St
 
 def check_trained_as(model: StrobeNet, where: str | Path, *, profile: str, settings: dict, category: str,
                      data_config_hash: str, views: int, seed: int, ablation: str | None,
-                     ignore: tuple[str, ...] = ()) -> None:
+                     ignore: tuple[str, ...] = (), overrides: dict | None = None) -> None:
     """Raise ValueError, naming the field, unless ``model`` (from :func:`load_model` of ``where``)
     was trained as ``strobenet train`` would train it now with these arguments: the profile
     ``profile`` whose file holds ``settings`` (resolved as training resolves it; ``ignore``: its
-    fields applied after training, not part of it), no ``--set`` overrides, on a dataset of
+    fields applied after training, not part of it), the ``--set`` ``overrides`` (none by default)
+    over it, on a dataset of
     recipe ``data_config_hash`` (``datagen.config.RenderConfig.hash``), ``category``, ``views``,
     ``seed`` and ``ablation``. A profile field the record lacks (a model from before the field
     existed) counts as its default, which is what that training used."""
@@ -98,7 +99,7 @@ def check_trained_as(model: StrobeNet, where: str | Path, *, profile: str, setti
         raise ValueError(f"{where}: field 'run.init_from': the model was trained on from the weights of {start}; "
                          "this fit trains from scratch")
     normal = lambda value: json.loads(json.dumps(value, default=str))  # noqa: E731  tuples and lists alike
-    wanted = normal(Profile.from_dict(profile, settings).to_dict())
+    wanted = normal(Profile.from_dict(profile, settings).to_dict())  # settings already hold the overrides
     defaults = {f.name: normal(f.default if f.default is not MISSING else f.default_factory())
                 for f in fields(Profile) if f.default is not MISSING or f.default_factory is not MISSING}
     recorded = normal(run["profile"])
@@ -107,7 +108,7 @@ def check_trained_as(model: StrobeNet, where: str | Path, *, profile: str, setti
         if have != wanted.get(key, defaults.get(key)):
             raise ValueError(f"{where}: field 'run.profile.{key}': the model was trained with {have!r}, the "
                              f"{profile!r} profile now has {wanted.get(key)!r}")
-    expected = {"profile_overrides": {}, "data.config_hash": data_config_hash, "data.category": category,
+    expected = {"profile_overrides": dict(overrides or {}), "data.config_hash": data_config_hash, "data.category": category,
                 "data.views": views, "seed": seed, "ablation": ablation}
     for key, value in expected.items():
         have = run

@@ -361,12 +361,16 @@ class Profile:
             return self.end_to_end_batch_size
         return self.batch_size
 
-    def model_config(self, category: CategorySpec) -> StrobeNetConfig:
+    def check_model_fields(self) -> None:
+        """Raise ValueError unless every ``[model]`` field names a :class:`StrobeNetConfig` field."""
         known = {f.name for f in fields(StrobeNetConfig)} - {"category"}
         unknown = set(self.model) - known
         if unknown:
             raise ValueError(f"profile {self.name!r}: unknown [model] field(s) {sorted(unknown)}; "
                              f"valid fields are {sorted(known)}")
+
+    def model_config(self, category: CategorySpec) -> StrobeNetConfig:
+        self.check_model_fields()
         overrides = {k: tuple(v) if isinstance(v, list) else v for k, v in self.model.items()}
         return StrobeNetConfig(category=category, **overrides)
 
@@ -388,6 +392,7 @@ class Profile:
                                  f"{', '.join(valid)} and model.<StrobeNetConfig field>")
         data["model"] = model
         profile = Profile.from_dict(self.name, data)
+        profile.check_model_fields()
         return profile
 
     @classmethod

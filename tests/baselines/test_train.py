@@ -53,6 +53,19 @@ def test_seed_option_overrides_the_profile_seed_everywhere_it_is_used(smoke_run,
     assert any((a != b).any() for a, b in zip(seeded["model"].values(), default["model"].values(), strict=True))
 
 
+def test_set_overrides_profile_fields_and_a_bad_one_exits_2(smoke_run, tmp_path):
+    data, _ = smoke_run
+    result = _train(data, tmp_path / "set", "--set", "steps=2", "--set", "lr=0.003")
+    assert result.exit_code == 0, result.output
+    config = load_checkpoint(tmp_path / "set" / "checkpoint.pt")["config"]
+    assert config["profile"]["steps"] == 2 and config["profile"]["lr"] == 0.003 and "2 steps" in result.output
+    bad = _train(data, tmp_path / "bad", "--set", "stepz=2")
+    assert bad.exit_code == 2 and "unknown field(s) ['stepz'] in --set" in bad.output
+    bad = _train(data, tmp_path / "bad", "--set", "steps=0")
+    assert bad.exit_code == 2 and "steps must be >= 1" in bad.output
+    assert not (tmp_path / "bad").exists()
+
+
 @pytest.mark.parametrize("args, message", [
     (["--profile", "nope"], "Unknown occnet profile 'nope'. Valid values are: cpu, paper, smoke"),
     (["--category", "oven"], "Unknown category 'oven'"),

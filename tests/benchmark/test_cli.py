@@ -88,6 +88,8 @@ def test_run_with_the_input_setting_and_a_gallery(tmp_path, rendered_data):
     (("--method", "mean-shape", "--profile", "huge"), "Unknown profile 'huge'. Valid values are: cpu, paper, smoke"),
     (("--method", "mean-shape", "--eval-views", "0,2"), "expected comma-separated view counts >= 1"),
     (("--method", "mean-shape", "--set", "resolution"), "expected FIELD=VALUE"),
+    (("--method", "strobenet", "--views", "2", "--set", "model.bogus=1"),
+     "method 'strobenet', --set model.bogus: profile 'cpu': unknown [model] field(s) ['bogus']"),
     (("--method", "strobenet", "--views", "2", "--model", "sofa"),
      "Unknown published model 'sofa'. Valid values are: eyeglasses, laptop, oven (or the path of a model.pt)"),
 ])

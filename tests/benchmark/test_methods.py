@@ -253,7 +253,7 @@ class FakeModel:
 
 def install_fake_package(monkeypatch, package: str, num_views: int | None = None) -> types.SimpleNamespace:
     """Stand-ins for ``<package>.train`` and ``<package>.api`` with the entry points the adapters call."""
-    record = types.SimpleNamespace(trained=[], calls=[], loaded=[], joints=[FAKE_HINGE])
+    record = types.SimpleNamespace(trained=[], calls=[], loaded=[], joints=[FAKE_HINGE], profiles=[])
     train_module, api_module = types.ModuleType(f"{package}.train"), types.ModuleType(f"{package}.api")
 
     def load_model(path):
@@ -264,9 +264,11 @@ def install_fake_package(monkeypatch, package: str, num_views: int | None = None
         return FakeModel(num_views, record)
 
     if package == "strobenet":
-        def train_strobenet(data, category, views, profile, out, *, resume, progress, seed, ablation, log):
+        def train_strobenet(data, category, views, profile, out, *, resume, progress, seed, ablation, log,
+                            overrides=None):
             record.trained.append({"data": Path(data), "category": category, "views": views, "profile": profile,
-                                   "seed": seed, "resume": resume, "ablation": ablation})
+                                   "seed": seed, "resume": resume, "ablation": ablation,
+                                   **({"overrides": overrides} if overrides is not None else {})})
             Path(out).mkdir(parents=True, exist_ok=True)
             (Path(out) / "model.pt").write_text("weights")
             return types.SimpleNamespace(model=Path(out) / "model.pt")
@@ -281,11 +283,15 @@ def install_fake_package(monkeypatch, package: str, num_views: int | None = None
             profile: str = "cpu"
             seed: int | None = None
 
-        def train_occnet(run, out, *, resume, progress):
+        def train_occnet(run, out, *, resume, progress, profile=None):
             record.trained.append(run)
+            record.profiles.append(profile)
             Path(out).mkdir(parents=True, exist_ok=True)
             (Path(out) / "checkpoint.pt").write_text("weights")
+        from baselines.train import OccNetProfile  # the package's own: it checks --set fields
+
         train_module.train_occnet, train_module.OccNetRun = train_occnet, OccNetRun
+        train_module.OccNetProfile = OccNetProfile
     api_module.load_model = load_model
     monkeypatch.setitem(sys.modules, f"{package}.train", train_module)
     monkeypatch.setitem(sys.modules, f"{package}.api", api_module)
@@ -354,6 +360,66 @@ def test_with_several_processes_an_adapter_trains_through_the_package_command_un
     monkeypatch.setattr(adapters.subprocess, "run", lambda command, **kw: subprocess.CompletedProcess(command, 3))
     with pytest.raises(RuntimeError, match=f"{module} under torchrun \\(2 processes\\) exited with 3; .*train.log"):
         adapter.fit(train, adapter.make_config("smoke"), tmp_path / "fit")  # (a second try resumes the folder)
+
+
+@pytest.mark.parametrize(("method", "package", "field", "value"), [
+    ("strobenet", "strobenet", "model.naocs_head", True), ("strobenet", "strobenet", "lr", 3e-4),
+    ("occnet-c", "baselines", "lr", 3e-4)])
+def test_set_changes_a_profile_field_so_another_fit_trained_with_the_package_set(
+        monkeypatch, tmp_path, method, package, field, value):
+    import subprocess
+
+    import benchmark.adapters as adapters
+    from datagen.cli_common import parse_assignments
+
+    record = install_fake_package(monkeypatch, package, num_views=2)
+    root = write_fake_dataset(tmp_path / "fake", train=1, test=1, poses=1, views=2)
+    adapter = get_method(method)()
+    base, changed = adapter.make_config("smoke", views=2), adapter.make_config("smoke", {field: value}, views=2)
+    table, _, name = field.rpartition(".")
+    assert (changed.settings[table][name] if table else changed.settings[field]) == value
+    assert adapter.fit_identity(changed) != adapter.fit_identity(base)  # a new fit, under its own key
+    assert adapter.trainer_overrides(base, 2) == {} and adapter.trainer_overrides(changed, 2) == {field: value}
+    assert base.settings == adapter.make_config("smoke", views=2).settings  # the profile's own is untouched
+
+    adapter.fit(TrainData(open_dataset(root), "laptop", "canonical", 2, 0, "smoke"), changed, tmp_path / "fit")
+    if package == "strobenet":
+        assert record.trained[-1]["overrides"] == {field: value}
+    else:
+        assert getattr(record.profiles[-1], field) == value and record.profiles[-1].steps == base.settings["steps"]
+    commands = []
+
+    def fake_run(command, stdout, stderr, check, pass_fds=()):
+        commands.append(command)
+        out = Path(command[command.index("--out") + 1])
+        out.mkdir(parents=True, exist_ok=True)
+        (out / ("model.pt" if package == "strobenet" else "checkpoint.pt")).write_text("weights")
+        return subprocess.CompletedProcess(command, 0)
+
+    monkeypatch.setattr(adapters.subprocess, "run", fake_run)
+    adapter.fit(TrainData(open_dataset(root), "laptop", "canonical", 2, 0, "smoke", processes=2), changed,
+                tmp_path / "fit2")
+    (command,) = commands
+    assignments = [command[i + 1] for i, arg in enumerate(command) if arg == "--set"]
+    assert parse_assignments(assignments, "--set") == {field: value}  # the trainer parses back the same value
+
+
+@pytest.mark.parametrize(("method", "field", "message"), [
+    ("strobenet", "bogus", "unknown field.*bogus"), ("strobenet", "model.bogus", "unknown \\[model\\] field.*bogus"),
+    ("strobenet", "train.lr", "only \\[model\\] fields are set by a dotted name"),
+    ("occnet-c", "bogus", "unknown field.*bogus"), ("occnet-f", "model.width", "unknown field.*model"),
+    ("mean-shape", "bogus", "Unknown option.* bogus for method 'mean-shape'")])
+def test_set_of_a_field_the_trainer_lacks_is_refused_naming_it(method, field, message):
+    with pytest.raises(ValueError, match=message):
+        get_method(method)().make_config("smoke", {field: 1}, views=2)
+
+
+def test_set_of_a_setting_applied_after_the_fit_reuses_the_fit():
+    adapter = get_method("strobenet")()
+    base, changed = adapter.make_config("smoke", views=2), adapter.make_config("smoke", {"calibrate_parts": True},
+                                                                                views=2)
+    assert changed.settings["calibrate_parts"] is True and changed != base
+    assert adapter.fit_identity(changed) == adapter.fit_identity(base) and adapter.trainer_overrides(changed, 2) == {}
 
 
 def test_the_occnet_adapter_reports_its_fixed_view_count(monkeypatch, tmp_path):

@@ -84,6 +84,24 @@ def test_set_overrides_profile_fields_and_records_them(tiny_dataset, tmp_path):
     assert run["profile_overrides"] == {"stage1_steps": 2, "end_to_end_steps": 1, "model.voxel_offsets": True}
     bad = CliRunner().invoke(main, [*base, "--out", str(tmp_path / "bad"), "--set", "bogus=1"])
     assert bad.exit_code == 2 and "unknown field 'bogus'" in bad.output
+    bad = CliRunner().invoke(main, [*base, "--out", str(tmp_path / "bad"), "--set", "model.bogus=1"])
+    assert bad.exit_code == 2 and "unknown [model] field(s) ['bogus']" in bad.output
+    assert not (tmp_path / "bad").exists()  # refused before anything is written
+    # the fit stands for `benchmark run --set` of the same fields (its settings hold them), not for the profile's
+    from benchmark.adapters import with_assignments
+    from datagen.categories import load_profile
+    from strobenet.api import check_trained_as
+
+    fit = dict(profile="smoke", category="laptop", data_config_hash=run["data"]["config_hash"], views=2, seed=0,
+               ablation=None)
+    model, overrides = load_model(tmp_path / "run"), run["profile_overrides"]
+    check_trained_as(model, "run", settings=with_assignments(load_profile("strobenet", "smoke", 2), overrides),
+                     overrides=overrides, **fit)
+    with pytest.raises(ValueError, match="field 'run.profile.end_to_end_steps': the model was trained with 1"):
+        check_trained_as(model, "run", settings=load_profile("strobenet", "smoke", 2), **fit)
+    with pytest.raises(ValueError, match="field 'run.profile_overrides'"):
+        check_trained_as(model, "run", settings=with_assignments(load_profile("strobenet", "smoke", 2), overrides),
+                         **fit)
 
 
 def test_a_fit_on_a_view_count_the_profile_sets_apart_trains_and_records_its_settings(manifests_copy, tiny_dataset,
